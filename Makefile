@@ -1,0 +1,39 @@
+# Two commands do all set-up on a fresh clone:
+#   make demo   runs the main job (creates .venv on first use)
+#   make test   runs the test suite (creates .venv on first use)
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed-stamp
+EXTRAS ?= train,tune,render,dev
+
+.PHONY: demo test test-slow test-all lint bench clean
+
+# torch==2.13.0 goes in first: it is the CPU build on this machine's disk, and a
+# plain or open-ended torch requirement would pull a multi-GB CUDA build.
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet torch==2.13.0
+	$(PY) -m pip install --quiet -e ".[$(EXTRAS)]"
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(PY) -m scripts.demo_physics
+
+test: $(STAMP)
+	$(PY) -m pytest -q -m "not slow"
+
+test-slow: $(STAMP)
+	$(PY) -m pytest -q -m slow || [ $$? -eq 5 ]  # 5: none collected yet
+
+test-all: test test-slow
+
+lint: $(STAMP)
+	$(PY) -m ruff check .
+
+bench: $(STAMP)
+	$(PY) -m scripts.bench_physics
+
+clean:
+	rm -rf $(VENV) out .pytest_cache .ruff_cache
