@@ -1,0 +1,334 @@
+"""The physical world: the field, the ball and the U-bots' bodies, drives and ball handling.
+
+``World`` is the plant only: it knows motor duties, dribbler duties and kicker
+pulses in, and encoder counts, the ball sensor and true poses out. Firmware,
+vision and links sit on top of it (``ubot_env.sim_hal`` and friends). Time is
+an integer count of substeps; motor duties hold until changed, which the
+firmware does once per 20 ms tick.
+
+Speed matters here (the whole 2v2 stack must run far faster than real time),
+so a substep is four calls: one compiled kernel for all twelve wheel drives,
+the dribblers and the ball's rolling resistance (``ubot_env.drivetrain``),
+write the forces in bulk with ``pymunk.batch``, ``Space.step``, and read every
+body back in bulk. Nothing is allocated per substep. A substep in which the
+ball would travel more than ``TimingParams.max_ball_travel`` is cut into
+equal pieces, so a fast ball never sinks deep into what it hits.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pymunk
+import pymunk.batch as batch
+
+from ubot_env import drivetrain as dt_
+from ubot_env.config import ParameterError
+from ubot_env.field import add_field
+from ubot_env.params import RobotParams, WorldParams
+
+ROBOT_COLLISION = 10
+BALL_COLLISION = 11
+
+_READ_FIELDS = (
+    batch.BodyFields.ANGLE
+    | batch.BodyFields.POSITION
+    | batch.BodyFields.VELOCITY
+    | batch.BodyFields.ANGULAR_VELOCITY
+)
+_WRITE_FIELDS = batch.BodyFields.FORCE | batch.BodyFields.TORQUE
+
+
+def robot_outline(params: RobotParams, arc_segments: int = 20) -> list[tuple[float, float]]:
+    """The body's outline in the robot frame: a circle cut flat at the front (x forward)."""
+    half = math.acos(params.front_offset / params.radius)
+    points = []
+    for j in range(arc_segments + 1):
+        a = half + (2 * math.pi - 2 * half) * j / arc_segments
+        points.append((params.radius * math.cos(a), params.radius * math.sin(a)))
+    return points
+
+
+@dataclass(frozen=True)
+class WorldState:
+    """A copy of the true state (debugging, rewards, tests): never a policy's observation."""
+
+    time_ms: int
+    robot_poses: np.ndarray  # (n, 3): x m, y m, θ rad in (−π, π]
+    robot_velocities: np.ndarray  # (n, 3): vx m/s, vy m/s, ω rad/s, world frame
+    ball: np.ndarray  # (4,): x m, y m, vx m/s, vy m/s
+    wheel_speeds: np.ndarray  # (n, 3): rim speed of each wheel, m/s
+    motor_speeds: np.ndarray  # (n, 3): motor side at the output shaft times r, m/s
+    encoders: np.ndarray  # (n, 3): integer counts
+    ball_seen: np.ndarray  # (n,): ball sensor
+
+
+class World:
+    """A pymunk field with a ball and ``len(robots)`` U-bots.
+
+    Args:
+        params: field, ball and timing.
+        robots: one ``RobotParams`` per robot, or a count of default robots.
+    """
+
+    def __init__(self, params: WorldParams | None = None,
+                 robots: Sequence[RobotParams] | int = 4) -> None:
+        self.params = params if params is not None else WorldParams()
+        if isinstance(robots, int):
+            if robots < 0:
+                raise ParameterError(f"World robots must be >= 0 (got {robots})")
+            robots = [RobotParams()] * robots
+        self.robot_params: tuple[RobotParams, ...] = tuple(robots)
+        n = self.n_robots = len(self.robot_params)
+        timing = self.params.timing
+        self.dt = timing.substep_s
+        self.substeps_per_tick = timing.substeps_per_tick
+        self._max_ball_travel = timing.max_ball_travel
+
+        space = self.space = pymunk.Space()
+        space.iterations = timing.solver_iterations
+        space.collision_slop = timing.collision_slop
+        space.gravity = (0.0, 0.0)
+        self.field_shapes = add_field(space, self.params.field)
+
+        self._robot_bodies: list[pymunk.Body] = []
+        for rp in self.robot_params:
+            body = pymunk.Body(rp.mass, rp.inertia)
+            shape = pymunk.Poly(body, robot_outline(rp))
+            shape.elasticity = rp.elasticity
+            shape.friction = rp.friction
+            shape.collision_type = ROBOT_COLLISION
+            space.add(body, shape)
+            self._robot_bodies.append(body)
+        bp = self.params.ball
+        self._ball_body = pymunk.Body(bp.mass, bp.inertia)
+        ball_shape = pymunk.Circle(self._ball_body, bp.radius)
+        ball_shape.elasticity = bp.elasticity
+        ball_shape.friction = bp.friction
+        ball_shape.collision_type = BALL_COLLISION
+        space.add(self._ball_body, ball_shape)
+
+        # Kernel constants and state; the arrays are reused for the world's life.
+        self._wheel_c = np.stack([dt_.wheel_constants(rp) for rp in self.robot_params]) \
+            if n else np.zeros((0, 3, dt_.N_WHEEL_CONSTANTS))
+        self._robot_c = np.stack([dt_.robot_constants(rp) for rp in self.robot_params]) \
+            if n else np.zeros((0, dt_.N_ROBOT_CONSTANTS))
+        self._ball_c = dt_.ball_constants(bp)
+        self._wheel_s = np.zeros((n, 3, dt_.N_WHEEL_STATE))
+        self.duties = np.zeros((n, 3))  # signed PWM duty per wheel, held until changed
+        self.dribbler = np.zeros(n)  # dribbler duty 0..1
+        self._encoders = np.zeros((n, 3), dtype=np.int64)
+        self._forces = np.zeros((n + 1, 3))
+        self._force_buffer = batch.Buffer()
+        self._force_buffer.set_float_buf(self._forces.reshape(-1))
+        self._last_kick_ms = np.full(n, -10**9, dtype=np.int64)
+        self.kicks: list[tuple[int, int, int, float]] = []  # (time ms, robot, level, speed)
+        self._substeps = 0
+
+        layout = batch.get_body_layout(_READ_FIELDS)
+        self._stride = layout.float_stride
+        self._layout = np.array(
+            [layout[batch.BodyFields.ANGLE][0], layout[batch.BodyFields.POSITION][0],
+             layout[batch.BodyFields.VELOCITY][0], layout[batch.BodyFields.ANGULAR_VELOCITY][0]],
+            dtype=np.int64,
+        )
+        self._read_buffer = batch.Buffer()
+        self._check_body_order()
+        self._read()
+        # The read buffer keeps its memory from now on (same bodies, same size), so
+        # one numpy view serves every substep.
+        self._bodies = np.frombuffer(self._read_buffer.float_buf(), dtype=np.float64).reshape(
+            -1, self._stride
+        )
+        # Until placed, robots stand in a row beside the field, facing the field.
+        fp = self.params.field
+        park_y = -(fp.half_width + fp.boundary_width + fp.referee_width / 2)
+        for i in range(n):
+            self.set_robot_pose(i, (i - (n - 1) / 2) * 0.3, park_y, math.pi / 2)
+
+    def _check_body_order(self) -> None:
+        ids = batch.Buffer()
+        batch.get_space_bodies(self.space, batch.BodyFields.BODY_ID, ids)
+        order = list(memoryview(ids.int_buf()).cast("P"))
+        expected = [b.id for b in self._robot_bodies] + [self._ball_body.id]
+        if order[: len(expected)] != expected:  # pragma: no cover - a pymunk change
+            raise RuntimeError("pymunk.batch body order is not insertion order")
+
+    def _read(self) -> None:
+        self._read_buffer.clear()
+        batch.get_space_bodies(self.space, _READ_FIELDS, self._read_buffer)
+
+    # --- time -----------------------------------------------------------------------------
+    @property
+    def time_ms(self) -> int:
+        return self._substeps * self.params.timing.substep_ms
+
+    @property
+    def substeps(self) -> int:
+        return self._substeps
+
+    def step(self, substeps: int | None = None) -> None:
+        """Advance by ``substeps`` physics substeps (default: one 20 ms tick)."""
+        n = self.substeps_per_tick if substeps is None else substeps
+        bodies, layout, nr = self._bodies, self._layout, self.n_robots
+        duties, dribbler = self.duties, self.dribbler
+        wc, rc, bc, ws = self._wheel_c, self._robot_c, self._ball_c, self._wheel_s
+        forces, enc, dt = self._forces, self._encoders, self.dt
+        space, fbuf, rbuf = self.space, self._force_buffer, self._read_buffer
+        kernel, write, read = dt_.plant_substep, batch.set_space_bodies, batch.get_space_bodies
+        splits_of, cv, travel = dt_.ball_splits, int(layout[2]), self._max_ball_travel
+        for _ in range(n):
+            pieces = splits_of(bodies, nr, cv, dt, travel)
+            h = dt / pieces
+            for _ in range(pieces):
+                kernel(bodies, layout, nr, duties, dribbler, wc, rc, bc, ws, forces, enc, h)
+                write(space, _WRITE_FIELDS, fbuf)
+                space.step(h)
+                rbuf.clear()
+                read(space, _READ_FIELDS, rbuf)
+        self._substeps += n
+
+    # --- actuators --------------------------------------------------------------------------
+    def set_duties(self, robot: int, d1: float, d2: float, d3: float) -> None:
+        """Set a robot's three motor duties (clipped to [−1, 1] by the drive)."""
+        row = self.duties[robot]
+        row[0] = d1
+        row[1] = d2
+        row[2] = d3
+
+    def set_dribbler(self, robot: int, duty: float) -> None:
+        self.dribbler[robot] = duty
+
+    def fire_kicker(self, robot: int, level: int) -> bool:
+        """Pulse the solenoid at ``level`` (1..9). Returns whether it fired (charged).
+
+        A ball within the plunger's reach in front of the mouth leaves along the
+        robot's heading at the level's speed relative to the robot's mouth.
+        """
+        kicker = self.robot_params[robot].kicker
+        if level <= 0:
+            return False
+        now = self.time_ms
+        if now - self._last_kick_ms[robot] < kicker.recharge_time * 1000.0:
+            return False
+        self._last_kick_ms[robot] = now
+        rp = self.robot_params[robot]
+        x, y, theta = self._pose_raw(robot)
+        b = self._bodies[self.n_robots]
+        cv = self._layout[2]
+        gap, lateral = self._mouth(robot)
+        speed = kicker.ball_speed(level)
+        if abs(lateral) <= rp.mouth_width / 2 and -self.params.ball.radius <= gap <= kicker.reach:
+            r = self._bodies[robot]
+            ct, st = math.cos(theta), math.sin(theta)
+            reach = rp.front_offset + self.params.ball.radius
+            # The mouth's own velocity, plus the kick along the heading; the sideways
+            # part of the ball's velocity relative to the mouth is kept.
+            mvx = r[cv] - r[self._layout[3]] * st * reach
+            mvy = r[cv + 1] + r[self._layout[3]] * ct * reach
+            rel_lat = -st * (b[cv] - mvx) + ct * (b[cv + 1] - mvy)
+            self._ball_body.velocity = (mvx + ct * speed - st * rel_lat,
+                                        mvy + st * speed + ct * rel_lat)
+            self._read()
+            self.kicks.append((now, robot, level, speed))
+        return True
+
+    # --- sensors ----------------------------------------------------------------------------
+    def encoder_counts(self, robot: int) -> tuple[int, int, int]:
+        """Integer quadrature counts per wheel since start (unbounded; a HAL wraps them)."""
+        e = self._encoders[robot]
+        return int(e[0]), int(e[1]), int(e[2])
+
+    def ball_sensor(self, robot: int) -> bool:
+        """Whether the break-beam in the mouth sees the ball."""
+        gap, lateral = self._mouth(robot)
+        rp = self.robot_params[robot]
+        return bool(abs(lateral) <= rp.mouth_width / 2
+                    and -self.params.ball.radius <= gap <= rp.ball_sensor_range)
+
+    def _mouth(self, robot: int) -> tuple[float, float]:
+        """The ball relative to a robot's face: (surface gap m, lateral offset m)."""
+        x, y, theta = self._pose_raw(robot)
+        b = self._bodies[self.n_robots]
+        cp = self._layout[1]
+        return dt_.mouth_coordinates(x, y, theta, b[cp], b[cp + 1],
+                                     self.robot_params[robot].front_offset,
+                                     self.params.ball.radius)
+
+    # --- truth and teleports ------------------------------------------------------------------
+    def _pose_raw(self, robot: int) -> tuple[float, float, float]:
+        r = self._bodies[robot]
+        ca, cp = self._layout[0], self._layout[1]
+        return float(r[cp]), float(r[cp + 1]), float(r[ca])
+
+    def robot_pose(self, robot: int) -> tuple[float, float, float]:
+        """True pose (x m, y m, θ rad wrapped to (−π, π])."""
+        x, y, theta = self._pose_raw(robot)
+        return x, y, math.remainder(theta, 2 * math.pi)
+
+    def robot_velocity(self, robot: int) -> tuple[float, float, float]:
+        """True world-frame velocity (vx m/s, vy m/s, ω rad/s)."""
+        r = self._bodies[robot]
+        cv, cw = self._layout[2], self._layout[3]
+        return float(r[cv]), float(r[cv + 1]), float(r[cw])
+
+    def ball_state(self) -> tuple[float, float, float, float]:
+        """True ball (x m, y m, vx m/s, vy m/s)."""
+        b = self._bodies[self.n_robots]
+        cp, cv = self._layout[1], self._layout[2]
+        return float(b[cp]), float(b[cp + 1]), float(b[cv]), float(b[cv + 1])
+
+    def set_robot_pose(self, robot: int, x: float, y: float, theta: float,
+                       vx: float = 0.0, vy: float = 0.0, omega: float = 0.0) -> None:
+        """Teleport a robot; its wheels take the speeds that roll without slip."""
+        for name, value in (("x", x), ("y", y), ("theta", theta), ("vx", vx), ("vy", vy),
+                            ("omega", omega)):
+            if not math.isfinite(value):
+                raise ValueError(f"set_robot_pose: {name} must be finite (got {value!r})")
+        body = self._robot_bodies[robot]
+        body.position = (x, y)
+        body.angle = theta
+        body.velocity = (vx, vy)
+        body.angular_velocity = omega
+        rp = self.robot_params[robot]
+        for k in range(3):
+            phi = theta + self._wheel_c[robot, k, dt_.MOUNT_ANGLE]
+            v_contact = -math.sin(phi) * vx + math.cos(phi) * vy + omega * rp.wheel_base
+            s = self._wheel_s[robot, k]
+            s[dt_.OMEGA_MOTOR] = s[dt_.OMEGA_WHEEL] = v_contact / rp.wheel.radius
+            s[dt_.GAP] = 0.0
+        self.space.reindex_shapes_for_body(body)
+        self._read()
+
+    def set_ball(self, x: float, y: float, vx: float = 0.0, vy: float = 0.0) -> None:
+        for name, value in (("x", x), ("y", y), ("vx", vx), ("vy", vy)):
+            if not math.isfinite(value):
+                raise ValueError(f"set_ball: {name} must be finite (got {value!r})")
+        self._ball_body.position = (x, y)
+        self._ball_body.velocity = (vx, vy)
+        self._ball_body.angular_velocity = 0.0
+        self.space.reindex_shapes_for_body(self._ball_body)
+        self._read()
+
+    def state(self) -> WorldState:
+        n = self.n_robots
+        b = self._bodies
+        ca, cp, cv, cw = (int(v) for v in self._layout)
+        poses = np.column_stack(
+            [b[:n, cp], b[:n, cp + 1], np.remainder(b[:n, ca] + np.pi, 2 * np.pi) - np.pi]
+        )
+        vels = np.column_stack([b[:n, cv], b[:n, cv + 1], b[:n, cw]])
+        radius = self._wheel_c[:, :, dt_.RADIUS]
+        return WorldState(
+            time_ms=self.time_ms,
+            robot_poses=poses,
+            robot_velocities=vels,
+            ball=np.array([b[n, cp], b[n, cp + 1], b[n, cv], b[n, cv + 1]]),
+            wheel_speeds=self._wheel_s[:, :, dt_.OMEGA_WHEEL] * radius,
+            motor_speeds=self._wheel_s[:, :, dt_.OMEGA_MOTOR] * radius,
+            encoders=self._encoders.copy(),
+            ball_seen=np.array([self.ball_sensor(i) for i in range(n)], dtype=bool),
+        )
