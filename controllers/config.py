@@ -1,0 +1,296 @@
+"""Firmware configuration: frozen, typed, nested dataclasses in SI units.
+
+Every value is checked at construction; a bad one raises ValueError naming the field.
+Gains are data: override them with ``with_gains`` or ``dataclasses.replace``, or load a
+(partial) JSON file written by a tuning tool with ``FirmwareConfig.from_file``.
+"""
+
+import dataclasses
+import json
+import math
+import os
+import types
+from dataclasses import dataclass, field
+from typing import Any
+
+from controllers.pid import PidGains
+
+# The six loops of Fig. 6: three wheel-speed loops, then world-frame x, y and heading.
+LOOP_NAMES = ("w1", "w2", "w3", "x", "y", "th")
+WHEEL_LOOPS = LOOP_NAMES[:3]
+
+# Sec. 3 "Overall System Integration": the control loop's tasks, in the paper's order.
+TASK_NAMES = (
+    "wheel_speed_measurement",
+    "position_dead_reckoning",
+    "process_command",
+    "position_error_correction",
+    "position_control",
+    "wheel_speed_control",
+    "ball_handling",
+    "send_status",
+)
+
+
+def _fail(owner: object, name: str, why: str, value: object) -> ValueError:
+    return ValueError(f"{type(owner).__name__}.{name} {why}, got {value!r}")
+
+
+def _check_int(owner: object, name: str, minimum: int) -> None:
+    value = getattr(owner, name)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise _fail(owner, name, "must be an integer", value)
+    if value < minimum:
+        raise _fail(owner, name, f"must be >= {minimum}", value)
+
+
+def _check_positive(owner: object, *names: str) -> None:
+    for name in names:
+        value = getattr(owner, name)
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise _fail(owner, name, "must be a number", value)
+        if not (math.isfinite(value) and value > 0.0):
+            raise _fail(owner, name, "must be finite and > 0", value)
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """The drive train as the firmware needs it."""
+
+    wheel_radius: float = 0.029  # m; 58 mm omni wheel on a 37D-class gearmotor (brief)
+    wheel_base: float = 0.085  # m; robot centre to wheel contact, R of Eq. 1-2
+    counts_per_rev: int = 1200  # encoder counts per wheel turn: 64 CPR motor x 18.75:1 (brief)
+
+    def __post_init__(self) -> None:
+        _check_positive(self, "wheel_radius", "wheel_base")
+        _check_int(self, "counts_per_rev", 1)
+
+    @property
+    def metres_per_count(self) -> float:
+        """Rim travel per encoder count (m)."""
+        return 2.0 * math.pi * self.wheel_radius / self.counts_per_rev
+
+
+@dataclass(frozen=True)
+class Timing:
+    """The cooperative scheduler's clock, in integer milliseconds (Sec. 3)."""
+
+    tick_ms: int = 2  # scheduler tick
+    period_ms: int = 20  # main control loop; "selected based on the responsiveness" (Sec. 3)
+    # Tick of the period on which each of TASK_NAMES runs. One task per tick in the paper's
+    # order: every tick carries at most one task, and ticks 8-9 are slack (see firmware.md).
+    task_offsets: tuple[int, ...] = (0, 1, 2, 3, 4, 5, 6, 7)
+
+    def __post_init__(self) -> None:
+        _check_int(self, "tick_ms", 1)
+        _check_int(self, "period_ms", 1)
+        if self.period_ms % self.tick_ms:
+            raise _fail(self, "period_ms", f"must be a multiple of tick_ms={self.tick_ms}",
+                        self.period_ms)
+        offsets = self.task_offsets
+        if not isinstance(offsets, tuple) or len(offsets) != len(TASK_NAMES):
+            raise _fail(self, "task_offsets", f"must be a tuple of {len(TASK_NAMES)} ticks",
+                        offsets)
+        for offset in offsets:
+            if isinstance(offset, bool) or not isinstance(offset, int):
+                raise _fail(self, "task_offsets", "must hold integers", offsets)
+            if not 0 <= offset < self.period_ticks:
+                raise _fail(self, "task_offsets", f"must lie in 0..{self.period_ticks - 1}",
+                            offsets)
+        if list(offsets) != sorted(offsets):
+            raise _fail(self, "task_offsets", "must not decrease (the paper's task order)",
+                        offsets)
+
+    @property
+    def period_ticks(self) -> int:
+        return self.period_ms // self.tick_ms
+
+    @property
+    def period_s(self) -> float:
+        return self.period_ms / 1000.0
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Speed limits the position loops respect."""
+
+    max_wheel_speed: float = 1.7  # m/s rim; below the 1.78 m/s no-load speed at duty 1, 12 V,
+    # so the wheel loop keeps headroom to track the set point
+    max_speed: float = 1.9  # m/s world translational; forward motion tops out at 1.7/(sqrt3/2)
+    max_spin: float = 6.0  # rad/s; pure spin at 6 rad/s needs 0.51 m/s per wheel
+
+    def __post_init__(self) -> None:
+        _check_positive(self, "max_wheel_speed", "max_speed", "max_spin")
+
+
+# Wheel loop (encoder speed m/s -> duty): feed-forward 1/1.78 duty per m/s carries the set
+# point; PI trims it with integral time kp/ki = 0.1 s, about the wheel's mechanical time
+# constant (50-100 ms); the integrator may hold 0.3 duty for friction and battery sag.
+WHEEL_GAINS = PidGains(kp=0.4, ki=4.0, kd=0.0, tf=0.0, output_limit=1.0,
+                       integrator_limit=0.3, kff=0.56)
+# Position loops (m -> m/s, rad -> rad/s): P of 3 1/s (4 1/s on heading), a little
+# derivative (filtered over two periods) to damp the approach; outputs cap at the robot's
+# speed limits. No integral by default: the wheel loops already remove steady velocity
+# error, so the position loop (velocity -> position is an integrator) has none, and an
+# integral here only overshoots; set ki to fight a steady push.
+TRANSLATION_GAINS = PidGains(kp=3.0, ki=0.0, kd=0.1, tf=0.04, output_limit=1.9,
+                             integrator_limit=0.2)
+HEADING_GAINS = PidGains(kp=4.0, ki=0.0, kd=0.1, tf=0.04, output_limit=6.0,
+                         integrator_limit=0.5)
+
+
+@dataclass(frozen=True)
+class Gains:
+    """The six PIDs of Fig. 6, named as the tuning protocol names them."""
+
+    w1: PidGains = WHEEL_GAINS
+    w2: PidGains = WHEEL_GAINS
+    w3: PidGains = WHEEL_GAINS
+    x: PidGains = TRANSLATION_GAINS
+    y: PidGains = TRANSLATION_GAINS
+    th: PidGains = HEADING_GAINS
+
+    def __post_init__(self) -> None:
+        for name in LOOP_NAMES:
+            value = getattr(self, name)
+            if not isinstance(value, PidGains):
+                raise _fail(self, name, "must be a PidGains", value)
+
+    def of(self, loop: str) -> PidGains:
+        """The gains of loop w1, w2, w3, x, y or th."""
+        if loop not in LOOP_NAMES:
+            raise ValueError(f"unknown loop {loop!r}; expected one of {LOOP_NAMES}")
+        return getattr(self, loop)
+
+
+@dataclass(frozen=True)
+class Fusion:
+    """How delayed vision frames are placed in the pose log (Sec. 3.2)."""
+
+    log_span_ms: int = 1000  # the paper's "last 1 second" of computed poses
+    # A frame equal to the last applied one whose capture time lies this close to it is the
+    # same frame sent again; capture times of a resent frame scatter by the wait for the
+    # Process Command task (one period) plus link jitter.
+    repeat_window_ms: int = 40
+    # Added to every frame's age: the link's transit time plus the mean wait for the Process
+    # Command task, where these are known for a link (the team server cannot see them).
+    age_offset_ms: int = 0
+
+    def __post_init__(self) -> None:
+        _check_int(self, "log_span_ms", 1)
+        _check_int(self, "repeat_window_ms", 0)
+        _check_int(self, "age_offset_ms", 0)
+
+
+@dataclass(frozen=True)
+class Link:
+    """Use of the Bluetooth serial link (about 115200 baud, 11.5 kB/s) beyond status."""
+
+    # Tuning replies sent per period on top of the 33-byte status: 96 + 33 bytes per 20 ms
+    # is 6.5 kB/s, 56 % of the link. At least one queued frame goes out each period.
+    tuning_bytes_per_period: int = 96
+    max_step_ms: int = 5000  # longest step test accepted (250 samples at 20 ms)
+
+    def __post_init__(self) -> None:
+        _check_int(self, "tuning_bytes_per_period", 1)
+        _check_int(self, "max_step_ms", 1)
+
+
+@dataclass(frozen=True)
+class FirmwareConfig:
+    """Everything one robot's firmware is built from."""
+
+    geometry: Geometry = field(default_factory=Geometry)
+    timing: Timing = field(default_factory=Timing)
+    limits: Limits = field(default_factory=Limits)
+    gains: Gains = field(default_factory=Gains)
+    fusion: Fusion = field(default_factory=Fusion)
+    link: Link = field(default_factory=Link)
+    initial_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m, m, rad at boot
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            if f.name != "initial_pose" and not isinstance(getattr(self, f.name), f.type):
+                raise _fail(self, f.name, f"must be a {f.type.__name__}", getattr(self, f.name))
+        pose = self.initial_pose
+        if (not isinstance(pose, tuple) or len(pose) != 3
+                or not all(isinstance(v, int | float) and math.isfinite(v) for v in pose)):
+            raise _fail(self, "initial_pose", "must be a tuple of 3 finite numbers", pose)
+        if self.fusion.log_span_ms < self.timing.period_ms:
+            raise _fail(self, "fusion", f"log_span_ms must cover one period "
+                        f"({self.timing.period_ms} ms)", self.fusion.log_span_ms)
+        if self.link.max_step_ms < self.timing.period_ms:
+            raise _fail(self, "link", f"max_step_ms must cover one period "
+                        f"({self.timing.period_ms} ms)", self.link.max_step_ms)
+
+    @property
+    def log_capacity(self) -> int:
+        """Pose-log entries: the span at one entry per period, plus one spare so a frame
+        aged the full span still finds both neighbours after the processing delay."""
+        return self.fusion.log_span_ms // self.timing.period_ms + 2
+
+    def with_gains(self, **loops: PidGains) -> "FirmwareConfig":
+        """A copy with the named loops' gains replaced, e.g. ``with_gains(x=PidGains(kp=2))``."""
+        unknown = set(loops) - set(LOOP_NAMES)
+        if unknown:
+            raise ValueError(f"unknown loops {sorted(unknown)}; expected some of {LOOP_NAMES}")
+        return dataclasses.replace(self, gains=dataclasses.replace(self.gains, **loops))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain nested dicts, lists and numbers (JSON-ready)."""
+        return _to_plain(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "FirmwareConfig":
+        """Build from nested dicts; fields they leave out keep the defaults' values (so
+        ``{"gains": {"w1": {"kp": 0.5}}}`` changes only w1's kp), unknown ones raise."""
+        return _merged(cls(), data, "")
+
+    def to_file(self, path: str | os.PathLike[str]) -> None:
+        """Write the whole configuration as JSON."""
+        with open(path, "w", encoding="utf-8") as out:
+            json.dump(self.to_dict(), out, indent=2)
+            out.write("\n")
+
+    @classmethod
+    def from_file(cls, path: str | os.PathLike[str]) -> "FirmwareConfig":
+        """Read a JSON file; it may hold only the fields it changes (see from_dict)."""
+        with open(path, encoding="utf-8") as src:
+            data = json.load(src)
+        return cls.from_dict(data)
+
+
+def _to_plain(value: Any) -> Any:
+    if dataclasses.is_dataclass(value):
+        return {f.name: _to_plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, tuple):
+        return list(value)
+    return value
+
+
+def _merged(base: Any, data: Any, path: str) -> Any:
+    """base with the fields named in data replaced, nested tables merged alike."""
+    where = path or type(base).__name__
+    if not isinstance(data, dict):
+        raise ValueError(f"{where} must be a table of fields, got {data!r}")
+    known = {f.name: f for f in dataclasses.fields(base)}
+    unknown = sorted(set(data) - set(known))
+    if unknown:
+        raise ValueError(f"{where} has unknown fields {unknown}")
+    changes = {}
+    for name, value in data.items():
+        kind = known[name].type
+        here = f"{path}.{name}" if path else name
+        if isinstance(kind, type) and dataclasses.is_dataclass(kind):
+            value = _merged(getattr(base, name), value, here)
+        elif isinstance(kind, types.GenericAlias) and kind.__origin__ is tuple:
+            if not isinstance(value, list | tuple):
+                raise ValueError(f"{here} must be a list, got {value!r}")
+            value = tuple(value)
+        changes[name] = value
+    try:
+        return dataclasses.replace(base, **changes)
+    except ValueError as error:
+        if not path:
+            raise  # the top level's own message already names its field
+        raise ValueError(f"{path}: {error}") from None

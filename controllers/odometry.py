@@ -1,0 +1,85 @@
+"""Wheel speed measurement and position dead reckoning, the first two tasks of Sec. 3."""
+
+from controllers.kinematics import robot_to_world, robot_velocity, wrap_angle
+
+
+def encoder_delta(now: int, before: int) -> int:
+    """Counts moved between two reads of a 16-bit counter register, as a signed int16.
+
+    Correct across the register's wrap as long as a wheel moves under 32768 counts between
+    reads (27 wheel turns; a 20 ms period sees at most about 230).
+    """
+    return ((now - before + 0x8000) & 0xFFFF) - 0x8000
+
+
+class WheelSpeedMeter:
+    """Turns encoder registers into each wheel's rim speed (m/s) and travel (m)."""
+
+    __slots__ = ("_metres_per_count", "_counts", "_last_ms", "_d1", "_d2", "_d3",
+                 "v1", "v2", "v3", "measured_ms")
+
+    def __init__(self, metres_per_count: float) -> None:
+        self._metres_per_count = metres_per_count
+        self._counts: tuple[int, int, int] | None = None
+        self._last_ms = 0
+        self._d1 = self._d2 = self._d3 = 0.0  # m travelled since the last take_travel()
+        self.v1 = self.v2 = self.v3 = 0.0  # m/s over the last measured interval
+        self.measured_ms = 0  # time of the latest reading (monotonic ms)
+
+    def measure(self, counts: tuple[int, int, int], now_ms: int) -> None:
+        """Take one encoder reading at now_ms (monotonic ms); the first only primes."""
+        last = self._counts
+        self._counts = counts
+        self.measured_ms = now_ms
+        if last is None:
+            self._last_ms = now_ms
+            return
+        dt_ms = now_ms - self._last_ms
+        self._last_ms = now_ms
+        k = self._metres_per_count
+        d1 = encoder_delta(counts[0], last[0]) * k
+        d2 = encoder_delta(counts[1], last[1]) * k
+        d3 = encoder_delta(counts[2], last[2]) * k
+        # Travel accumulates until dead reckoning takes it, so a skipped task loses none.
+        self._d1 += d1
+        self._d2 += d2
+        self._d3 += d3
+        if dt_ms > 0:
+            rate = 1000.0 / dt_ms
+            self.v1 = d1 * rate
+            self.v2 = d2 * rate
+            self.v3 = d3 * rate
+
+    def take_travel(self) -> tuple[float, float, float]:
+        """Each wheel's travel (m) since the last call."""
+        travel = (self._d1, self._d2, self._d3)
+        self._d1 = self._d2 = self._d3 = 0.0
+        return travel
+
+
+class DeadReckoning:
+    """The robot's pose from wheel travel alone: responsive but drifting (Sec. 3.2)."""
+
+    __slots__ = ("_wheel_base", "x", "y", "theta")
+
+    def __init__(self, wheel_base: float, x: float, y: float, theta: float) -> None:
+        self._wheel_base = wheel_base
+        self.x = x
+        self.y = y
+        self.theta = theta  # rad, unwrapped: continuous for interpolation in the pose log
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        return (self.x, self.y, wrap_angle(self.theta))
+
+    def advance(self, d1: float, d2: float, d3: float) -> None:
+        """Integrate one interval's wheel travel (m) through Eq. 1 and Eq. 3.
+
+        The robot-frame step is rotated by the heading at the interval's midpoint, which is
+        second-order accurate along a constant-twist arc.
+        """
+        forward, lateral, turn = robot_velocity(d1, d2, d3, self._wheel_base)
+        dx, dy, _ = robot_to_world(forward, lateral, turn, self.theta + 0.5 * turn)
+        self.x += dx
+        self.y += dy
+        self.theta += turn

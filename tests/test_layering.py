@@ -1,0 +1,43 @@
+"""The layers of the brief: controllers/ is firmware (standard library only, no simulator),
+ubot_env/ never reaches up into agents/ or scripts/, agents/ never into scripts/."""
+
+import ast
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+FORBIDDEN_EVERYWHERE_BELOW = {
+    "ubot_env": {"agents", "scripts"},
+    "agents": {"scripts"},
+}
+
+
+def _imports(package: str) -> list[tuple[str, str]]:
+    """(file, top-level module) for every absolute import in a package."""
+    found = []
+    for path in sorted((ROOT / package).rglob("*.py")):
+        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [node.module]
+            else:
+                continue
+            found += [(str(path.relative_to(ROOT)), name.split(".")[0]) for name in names]
+    return found
+
+
+def test_controllers_import_only_the_standard_library_and_themselves() -> None:
+    imports = _imports("controllers")
+    assert imports, "no imports found: is the path right?"
+    foreign = [(f, m) for f, m in imports
+               if m != "controllers" and m not in sys.stdlib_module_names]
+    assert foreign == []  # no numpy, pymunk, gymnasium, pettingzoo, ubot_env, agents, scripts
+
+
+@pytest.mark.parametrize(("package", "forbidden"), sorted(FORBIDDEN_EVERYWHERE_BELOW.items()))
+def test_lower_layers_do_not_import_higher_ones(package: str, forbidden: set[str]) -> None:
+    assert [(f, m) for f, m in _imports(package) if m in forbidden] == []
