@@ -114,13 +114,24 @@ class Timing:
 class Limits:
     """Speed limits the position loops respect."""
 
-    max_wheel_speed: float = 1.7  # m/s rim; below the 1.78 m/s no-load speed at duty 1, 12 V,
+    max_wheel_speed: float = 1.6  # m/s rim; below the 1.78 m/s no-load speed at duty 1, 12 V,
     # so the wheel loop keeps headroom to track the set point
-    max_speed: float = 1.9  # m/s world translational; forward motion tops out at 1.7/(sqrt3/2)
+    max_speed: float = 1.85  # m/s world translational; forward motion tops out at 1.7/(sqrt3/2)
     max_spin: float = 6.0  # rad/s; pure spin at 6 rad/s needs 0.51 m/s per wheel
+    # The paper is silent on set-point shaping, but its robot accelerates at about half
+    # the top SSL robots' rate (Sec. 3), and a cheap gearmotor at full duty spins its wheels
+    # (the slip behind the paper's drift). So the position loops' velocity command changes
+    # by at most max_acceleration (speeding up, turning) and max_deceleration (braking) per
+    # second, and never exceeds the braking curve v = sqrt(2*d*max_deceleration).
+    max_acceleration: float = 1.8  # m/s^2, world frame
+    max_deceleration: float = 2.5  # m/s^2; under the wheels' grip, mu*g*2cos30/3 = 4.5
+    max_angular_acceleration: float = 15.0  # rad/s^2, spin command
+    max_angular_deceleration: float = 25.0  # rad/s^2, spin braking and its braking curve
 
     def __post_init__(self) -> None:
-        _check_positive(self, "max_wheel_speed", "max_speed", "max_spin")
+        _check_positive(self, "max_wheel_speed", "max_speed", "max_spin", "max_acceleration",
+                        "max_deceleration", "max_angular_acceleration",
+                        "max_angular_deceleration")
 
 
 # Wheel loop (encoder speed m/s -> duty): feed-forward 1/1.78 duty per m/s carries the set
@@ -128,12 +139,15 @@ class Limits:
 # constant (50-100 ms); the integrator may hold 0.3 duty for friction and battery sag.
 WHEEL_GAINS = PidGains(kp=0.4, ki=4.0, kd=0.0, tf=0.0, output_limit=1.0,
                        integrator_limit=0.3, kff=0.56)
-# Position loops (m -> m/s, rad -> rad/s): P of 3 1/s (4 1/s on heading), a little
+# Position loops (m -> m/s, rad -> rad/s): P of 2 1/s (4 1/s on heading), a little
 # derivative (filtered over two periods) to damp the approach; outputs cap at the robot's
-# speed limits. No integral by default: the wheel loops already remove steady velocity
-# error, so the position loop (velocity -> position is an integrator) has none, and an
-# integral here only overshoots; set ki to fight a steady push.
-TRANSLATION_GAINS = PidGains(kp=3.0, ki=0.0, kd=0.1, tf=0.04, output_limit=1.9,
+# speed limits. Calibrated in the simulator against the paper's Sec. 4 (docs/calibration.md):
+# with the set-point shaping in Limits, kp = 2 reaches 0.5 m moves within 50 mm in about
+# 1.5 s and 4 m moves in about 4 s, as the paper's robot did (1.7 s and 4.2 s, worst of 20).
+# No integral by default: the wheel loops already remove steady velocity error, so the
+# position loop (velocity -> position is an integrator) has none, and an integral here only
+# overshoots; set ki to fight a steady push.
+TRANSLATION_GAINS = PidGains(kp=2.0, ki=0.0, kd=0.1, tf=0.04, output_limit=1.85,
                              integrator_limit=0.2)
 HEADING_GAINS = PidGains(kp=4.0, ki=0.0, kd=0.1, tf=0.04, output_limit=6.0,
                          integrator_limit=0.5)

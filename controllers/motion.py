@@ -1,11 +1,14 @@
 """The Position Control task (Sec. 3, Fig. 6): three world-frame PIDs -> wheel set points."""
 
+import math
+
 from controllers.config import Limits
 from controllers.kinematics import (
     limit_planar_speed,
     limit_wheel_speeds,
     wheel_speeds,
     world_to_robot,
+    wrap_angle,
 )
 from controllers.pid import Pid, PidGains
 
@@ -15,7 +18,10 @@ class PositionController:
     turned into robot-frame velocity (Eq. 4) and then wheel set points (Eq. 2).
 
     Limits keep direction: the translational velocity is shortened as a vector, and when a
-    wheel set point exceeds its limit all three are scaled by the same factor.
+    wheel set point exceeds its limit all three are scaled by the same factor. The velocity
+    command is also shaped: it grows by at most ``max_acceleration`` per second, so the
+    wheels are not asked for more than their grip, and it never exceeds the braking curve
+    sqrt(2*max_deceleration*distance); likewise for the heading.
     """
 
     __slots__ = ("x_pid", "y_pid", "theta_pid", "_limits", "_wheel_base", "vx", "vy", "omega")
@@ -34,6 +40,7 @@ class PositionController:
         self.x_pid.reset()
         self.y_pid.reset()
         self.theta_pid.reset()
+        self.vx = self.vy = self.omega = 0.0
 
     def pose_jumped(self, dx: float, dy: float, dtheta: float) -> None:
         """The fused pose jumped by a vision correction: no derivative kick from it."""
@@ -45,16 +52,66 @@ class PositionController:
                x: float, y: float, theta: float, dt: float) -> tuple[float, float, float]:
         """One period: fused pose and target (m, m, rad) -> wheel set points (m/s)."""
         limits = self._limits
+        # Speed cap: the robot's limit, and the braking curve v = sqrt(2*a*d) that stops it
+        # on the target.
+        ex = target_x - x
+        ey = target_y - y
+        cap = min(limits.max_speed,
+                  math.sqrt(2.0 * limits.max_deceleration * math.hypot(ex, ey)))
         vx, vy = limit_planar_speed(self.x_pid.update(target_x, x, dt),
-                                    self.y_pid.update(target_y, y, dt), limits.max_speed)
+                                    self.y_pid.update(target_y, y, dt), cap)
+        # Slew: relative to the last command, braking (the part of the change against it)
+        # may take max_deceleration, everything else (speeding up, turning) max_acceleration.
+        vx, vy = _slew(self.vx, self.vy, vx, vy, limits.max_acceleration * dt,
+                       limits.max_deceleration * dt)
+        spin_cap = min(limits.max_spin, math.sqrt(
+            2.0 * limits.max_angular_deceleration * abs(wrap_angle(target_theta - theta))))
         omega = self.theta_pid.update(target_theta, theta, dt)
-        if omega > limits.max_spin:
-            omega = limits.max_spin
-        elif omega < -limits.max_spin:
-            omega = -limits.max_spin
+        if omega > spin_cap:
+            omega = spin_cap
+        elif omega < -spin_cap:
+            omega = -spin_cap
+        # Slew, as for the translation: braking by max_angular_deceleration, else by
+        # max_angular_acceleration per second.
+        change = omega - self.omega
+        most = (limits.max_angular_deceleration if change * self.omega < 0.0
+                else limits.max_angular_acceleration) * dt
+        if change > most:
+            omega = self.omega + most
+        elif change < -most:
+            omega = self.omega - most
         self.vx = vx
         self.vy = vy
         self.omega = omega
         vf, vn, omega = world_to_robot(vx, vy, omega, theta)
         v1, v2, v3 = wheel_speeds(vf, vn, omega, self._wheel_base)
         return limit_wheel_speeds(v1, v2, v3, limits.max_wheel_speed)
+
+
+def _slew(old_x: float, old_y: float, new_x: float, new_y: float, speed_up: float,
+          brake: float) -> tuple[float, float]:
+    """Move the command from old toward new: the change's component against the old
+    command (braking) by at most ``brake``, the rest (speeding up, turning) by at most
+    ``speed_up``."""
+    dx = new_x - old_x
+    dy = new_y - old_y
+    speed = math.hypot(old_x, old_y)
+    if speed > 0.0:
+        ux = old_x / speed
+        uy = old_y / speed
+        along = dx * ux + dy * uy
+    else:
+        ux = uy = along = 0.0
+    if along < 0.0:  # braking, and whatever turning comes with it
+        against = max(along, -brake)
+        px = dx - along * ux
+        py = dy - along * uy
+    else:
+        against = 0.0
+        px = dx
+        py = dy
+    rest = math.hypot(px, py)
+    if rest > speed_up:
+        px *= speed_up / rest
+        py *= speed_up / rest
+    return old_x + against * ux + px, old_y + against * uy + py

@@ -63,7 +63,7 @@ def test_a_wheel_step_streams_its_response_while_status_keeps_flowing() -> None:
 
 def test_a_position_step_on_x_moves_the_target_from_the_current_pose() -> None:
     fw, robot, client = _session()
-    _exchange(fw, robot, client, client.start_step_test("x", 0.3, 2.0), 2200)
+    _exchange(fw, robot, client, client.start_step_test("x", 0.3, 3.0), 3200)
     response = client.response
     assert response is not None and response.complete
     t, setpoint, x, vx = response.columns()
