@@ -162,7 +162,7 @@ class WheelParams:
 
     radius: float = 0.029  # m; ours: 58 mm omni wheel, common cheap size
     inertia: float = 1.5e-5  # kg·m²; ours: ≈ 40 g wheel, radius of gyration ≈ 20 mm
-    traction_friction: float = 0.6  # 1; ours: rubber rollers on carpet, 0.5–0.8
+    traction_friction: float = 0.8  # 1; ours: rubber rollers on carpet, 0.6–1.0
     slip_damping: float = 300.0  # N/(m/s); ours: tyre creep; ≈ 17 mm/s of creep at full traction,
     #                              and c·dt/m_eff < 1 keeps the 2 ms explicit coupling smooth
     roller_damping: float = 0.5  # N/(m/s); ours: bearing drag of the free rollers, sideways

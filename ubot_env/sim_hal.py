@@ -1,0 +1,54 @@
+"""The simulator's side of the firmware's HAL: one robot's hardware, made of the world and a link.
+
+The firmware in ``controllers/`` runs unchanged on top of this: its encoders are
+the plant's motor-shaft counters in a 16-bit register that wraps, its clock is
+the simulation time since this robot booted, and its UART is one end of a
+:class:`~ubot_env.link.BluetoothLink`.
+"""
+
+from __future__ import annotations
+
+from ubot_env.link import BluetoothLink
+from ubot_env.world import World
+
+ENCODER_MASK = 0xFFFF  # the STM32 timers count encoders in 16-bit registers
+CLOCK_MASK = 0xFFFFFFFF  # HAL_GetTick() is a uint32
+
+
+class SimHal:
+    """Implements ``controllers.hal.Hal`` for robot ``robot`` of ``world``."""
+
+    __slots__ = ("world", "robot", "link", "boot_ms", "_to_robot", "_to_server")
+
+    def __init__(self, world: World, robot: int, link: BluetoothLink, boot_ms: int) -> None:
+        self.world = world
+        self.robot = robot
+        self.link = link
+        self.boot_ms = boot_ms  # world time at which this robot powered up
+        self._to_robot = link.to_robot
+        self._to_server = link.to_server
+
+    def millis(self) -> int:
+        return (self.world.time_ms - self.boot_ms) & CLOCK_MASK
+
+    def read_encoders(self) -> tuple[int, int, int]:
+        c1, c2, c3 = self.world.encoder_counts(self.robot)
+        return c1 & ENCODER_MASK, c2 & ENCODER_MASK, c3 & ENCODER_MASK
+
+    def read_ball_sensor(self) -> bool:
+        return self.world.ball_sensor(self.robot)
+
+    def set_motor_duties(self, d1: float, d2: float, d3: float) -> None:
+        self.world.set_duties(self.robot, d1, d2, d3)
+
+    def set_dribbler(self, duty: float) -> None:
+        self.world.set_dribbler(self.robot, duty)
+
+    def fire_kicker(self, level: int) -> None:
+        self.world.fire_kicker(self.robot, level)
+
+    def link_read(self) -> bytes:
+        return self._to_robot.receive(self.world.time_ms * 1000)
+
+    def link_write(self, data: bytes) -> None:
+        self._to_server.send(self.world.time_ms * 1000, data)

@@ -1,0 +1,208 @@
+"""The team server's side of one robot's link: what a strategy uses to drive a U-bot.
+
+A strategy says what it wants — a target pose, a kick, a dribbler speed — and
+:class:`RobotClient` turns that into the paper's command packets, exactly as a
+real team server would: every packet carries the newest vision pose of the
+robot and its age (Sec. 3.2, so the robot can fuse it at the past moment),
+packets go out at the command rate (60/s in the paper) and only when the
+radio has room, and status packets coming back are parsed into
+:attr:`RobotClient.status`. It knows nothing of the simulator: it reads and
+writes bytes through a :class:`Transport`, which is a link end in the
+simulator and a serial port on the field.
+
+Ball handling is sent only when it changes, and repeated until a status
+packet echoes it back: a kick is carried out once, and a kick-on-ball stays
+armed, since a command without the ball-handling part leaves them alone.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+from controllers.link import FrameParser
+from controllers.packets import (
+    KICK_NONE,
+    KICK_NOW,
+    KICK_ON_BALL,
+    MAX_AGE_MS,
+    VALID_BALL,
+    VALID_TARGET,
+    VALID_VISION,
+    CommandPacket,
+    StatusPacket,
+    encode_command,
+)
+
+KICK_WHEN = {"now": KICK_NOW, "on_ball": KICK_ON_BALL}
+BALL_RESEND_MS = 100  # ms; several status round trips (20 ms period + two link latencies)
+
+
+class Transport(Protocol):
+    """A byte pipe to one robot, as the team server sees it."""
+
+    def write(self, data: bytes) -> None: ...
+
+    def read(self) -> bytes: ...
+
+    def ready(self) -> bool:
+        """Whether a write now would go out at once rather than queue."""
+        ...
+
+
+@dataclass(frozen=True)
+class BallIntent:
+    """What the robot's ball handling should do: kick force 0..9, kick command, dribbler 0..9."""
+
+    kick_force: int = 0
+    kick_command: int = KICK_NONE
+    dribbler: int = 0
+
+    def __post_init__(self) -> None:
+        for name, top in (("kick_force", 9), ("kick_command", 2), ("dribbler", 9)):
+            value = getattr(self, name)
+            if not isinstance(value, int) or not 0 <= value <= top:
+                raise ValueError(
+                    f"BallIntent.{name} must be an integer in 0..{top} (got {value!r})")
+
+
+@dataclass
+class ClientCounters:
+    commands_sent: int = 0
+    commands_skipped_busy: int = 0  # a command was due but the radio was still busy
+    statuses: int = 0
+    ball_resends: int = 0
+
+
+class RobotClient:
+    """Drives one robot over its link.
+
+    Args:
+        robot_id: the robot's vision id.
+        transport: its byte pipe.
+        command_rate: commands per second (the paper: up to 60).
+        link_latency_ms: the radio's expected one-way latency, added to each
+            vision age so the robot looks up the right moment in its log.
+    """
+
+    def __init__(self, robot_id: int, transport: Transport, command_rate: int = 60,
+                 link_latency_ms: int = 0) -> None:
+        if not isinstance(command_rate, int) or not 1 <= command_rate <= 1000:
+            raise ValueError(f"command_rate must be an integer in 1..1000 (got {command_rate!r})")
+        self.robot_id = robot_id
+        self.transport = transport
+        self.command_rate = command_rate
+        self.link_latency_ms = link_latency_ms
+        self.parser = FrameParser.for_team_server()
+        self.counters = ClientCounters()
+        self.reset(0)
+
+    def reset(self, now_ms: int) -> None:
+        self.target: tuple[float, float, float] | None = None
+        self.ball = BallIntent()
+        self._ball_acked = BallIntent()  # what the robot's status packets echo
+        self._ball_sent_ms: int | None = None  # when the current intent last went out
+        self._neutral_first = False
+        self.vision: tuple[float, float, float] | None = None  # newest detection
+        self.vision_capture_ms = -(10**9)
+        self.status: StatusPacket | None = None
+        self.status_ms = -(10**9)
+        self._epoch_ms = now_ms
+        self._sent = 0
+        self._next_send_ms = now_ms
+        self.counters = ClientCounters()
+        self.parser = FrameParser.for_team_server()
+
+    # --- what the strategy says -------------------------------------------------------------
+    def set_target(self, x: float, y: float, theta: float) -> None:
+        for name, value in (("x", x), ("y", y), ("theta", theta)):
+            if not math.isfinite(value):
+                raise ValueError(f"robot {self.robot_id}: target {name} must be finite "
+                                 f"(got {value!r})")
+        self.target = (x, y, theta)
+
+    def set_ball(self, dribbler: int | None = None, kick_force: int | None = None,
+                 kick: str | None = None) -> None:
+        """Change the ball handling: dribbler 0..9, and a kick ("now"/"on_ball") at a force."""
+        intent = self.ball
+        kick_command = intent.kick_command
+        if kick is not None:
+            if kick not in KICK_WHEN and kick != "none":
+                raise ValueError(f"robot {self.robot_id}: kick must be 'now', 'on_ball' or "
+                                 f"'none' (got {kick!r})")
+            kick_command = KICK_WHEN.get(kick, KICK_NONE)
+        new = BallIntent(
+            kick_force=intent.kick_force if kick_force is None else kick_force,
+            kick_command=kick_command,
+            dribbler=intent.dribbler if dribbler is None else dribbler,
+        )
+        if kick is not None and kick != "none" and new == self._ball_acked:
+            # The robot already echoes this very intent: cancel first, so the repeat is
+            # seen as new (a status packet cannot tell two equal kicks apart).
+            self._neutral_first = True
+        self.ball = new
+        self._ball_sent_ms = None
+
+    # --- what the team server hears ---------------------------------------------------------
+    def on_vision(self, capture_ms: int, pose: tuple[float, float, float] | None) -> None:
+        """A vision frame's detection of this robot (None: not seen in that frame)."""
+        if pose is not None and capture_ms >= self.vision_capture_ms:
+            self.vision = pose
+            self.vision_capture_ms = capture_ms
+
+    @property
+    def possession(self) -> bool:
+        return bool(self.status and self.status.possession)
+
+    # --- the link -------------------------------------------------------------------------
+    def update(self, now_ms: int) -> None:
+        """Read what came back; send a command if one is due and the radio has room."""
+        for frame in self.parser.feed(self.transport.read()):
+            if isinstance(frame, StatusPacket):
+                self.status = frame
+                self.status_ms = now_ms
+                self.counters.statuses += 1
+                self._ball_acked = BallIntent(frame.kick_force, frame.kick_command,
+                                              frame.dribbler)
+        if now_ms < self._next_send_ms:
+            return
+        if not self.transport.ready():
+            self.counters.commands_skipped_busy += 1
+            return
+        self._sent += 1
+        # Integer schedule: command k goes at epoch + floor(k·1000/rate) ms.
+        self._next_send_ms = self._epoch_ms + self._sent * 1000 // self.command_rate
+        while self._next_send_ms <= now_ms:
+            self._sent += 1
+            self._next_send_ms = self._epoch_ms + self._sent * 1000 // self.command_rate
+        self.transport.write(encode_command(self._command(now_ms)))
+        self.counters.commands_sent += 1
+
+    def _command(self, now_ms: int) -> CommandPacket:
+        cmd = CommandPacket()
+        if self.target is not None:
+            cmd.target_x, cmd.target_y, cmd.target_theta = self.target
+            cmd.validity |= VALID_TARGET
+        age = now_ms - self.vision_capture_ms + self.link_latency_ms
+        if self.vision is not None and 0 <= age <= MAX_AGE_MS:
+            cmd.vision_x, cmd.vision_y, cmd.vision_theta = self.vision
+            cmd.vision_age = age / 1000.0
+            cmd.validity |= VALID_VISION
+        intent = self.ball
+        if self._neutral_first:
+            if self._ball_acked.kick_command == KICK_NONE:
+                self._neutral_first = False
+                self._ball_sent_ms = None
+            else:
+                intent = BallIntent(0, KICK_NONE, self.ball.dribbler)
+        sent = self._ball_sent_ms
+        # Resend only after a round trip's wait, so one kick is never sent twice.
+        if intent != self._ball_acked and (sent is None or now_ms >= sent + BALL_RESEND_MS):
+            if sent is not None:
+                self.counters.ball_resends += 1
+            cmd.kick_force, cmd.kick_command, cmd.dribbler = (
+                intent.kick_force, intent.kick_command, intent.dribbler)
+            cmd.validity |= VALID_BALL
+            self._ball_sent_ms = now_ms
+        return cmd

@@ -1,0 +1,164 @@
+"""The shared vision server: noisy, late, sometimes missing frames of the true poses.
+
+A camera above the field captures the robots and the ball at a fixed frame
+rate; each frame is stamped with its capture time, then arrives at the team
+server after a latency (fixed plus jitter). Frames arrive in order, so a late
+frame holds back the ones behind it. Objects go undetected now and then, and
+whole frames are dropped. Two profiles: ``lab`` (the paper's set-up, frames up
+to 1 s late) and ``ssl`` (a modern SSL-Vision: about 35 ms, 1.5 mm, 60 fps).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from ubot_env.config import (
+    require,
+    require_int,
+    require_non_negative,
+    require_range,
+)
+
+
+@dataclass(frozen=True)
+class VisionProfile:
+    """How the camera and its pipeline behave."""
+
+    name: str = "ssl"
+    frame_rate: int = 60  # frames/s
+    latency_ms: int = 35  # ms, the fixed part
+    jitter_ms: int = 5  # ms; each frame's latency adds uniform [0, jitter]
+    position_noise: float = 0.0015  # m, standard deviation per axis
+    heading_noise: float = math.radians(0.5)  # rad, standard deviation
+    ball_noise: float = 0.0015  # m, standard deviation per axis
+    frame_drop: float = 0.01  # probability a whole frame is lost
+    detection_miss: float = 0.01  # probability one object is missing from a frame
+
+    def __post_init__(self) -> None:
+        require_int(self, "frame_rate", 1, 1000)
+        require_int(self, "latency_ms", 0, 5000)
+        require_int(self, "jitter_ms", 0, 5000)
+        require_non_negative(self, "position_noise", "heading_noise", "ball_noise")
+        require_range(self, "frame_drop", 0.0, 1.0)
+        require_range(self, "detection_miss", 0.0, 1.0)
+        require(self, "name", bool(self.name), "must not be empty")
+
+
+VISION_PROFILES = {
+    # The paper's lab: SSL-Vision error under 5 mm but up to 1 s late (Sec. 3.2).
+    # Ours: a 30 fps camera, latency uniform over 0.5–0.99 s so that the command
+    # packet's 3-digit age still holds every frame, 2 mm / 1° noise.
+    "lab": VisionProfile(
+        name="lab", frame_rate=30, latency_ms=500, jitter_ms=490, position_noise=0.002,
+        heading_noise=math.radians(1.0), ball_noise=0.002, frame_drop=0.02, detection_miss=0.02,
+    ),
+    # A modern SSL-Vision set-up (brief; the ER-Force simulator uses 35 ms and 1.3–1.4 mm).
+    "ssl": VisionProfile(),
+    # Perfect, immediate vision: for tests that isolate the robot from the camera.
+    "ideal": VisionProfile(
+        name="ideal", frame_rate=50, latency_ms=0, jitter_ms=0, position_noise=0.0,
+        heading_noise=0.0, ball_noise=0.0, frame_drop=0.0, detection_miss=0.0,
+    ),
+}
+
+
+def vision_profile(profile: str | VisionProfile) -> VisionProfile:
+    if isinstance(profile, VisionProfile):
+        return profile
+    try:
+        return VISION_PROFILES[profile]
+    except KeyError:
+        raise ValueError(
+            f"unknown vision profile {profile!r}; choose one of {sorted(VISION_PROFILES)}"
+        ) from None
+
+
+@dataclass(frozen=True)
+class VisionFrame:
+    """One camera frame as the team server receives it. Missing objects are None."""
+
+    frame_number: int
+    capture_ms: int  # ms, the simulation clock at capture
+    arrival_ms: int  # ms, when it reaches the team server
+    robots: tuple[tuple[float, float, float] | None, ...]  # (x m, y m, θ rad) per robot id
+    ball: tuple[float, float] | None  # (x m, y m)
+
+
+class VisionServer:
+    """Captures the world at the profile's frame rate and delivers frames late, in order.
+
+    Call :meth:`capture` every substep with the world's time (it does work
+    only on capture instants) and :meth:`poll` to get what has arrived.
+    """
+
+    def __init__(self, profile: str | VisionProfile, n_robots: int,
+                 rng: np.random.Generator) -> None:
+        self.profile = vision_profile(profile)
+        self.n_robots = n_robots
+        self.rng = rng
+        self._in_flight: deque[VisionFrame] = deque()
+        self._frame = 0  # frames captured so far
+        self._epoch_ms = 0  # capture times count from here
+        self._next_capture_ms = 0
+        self._last_arrival_ms = -1
+        self.frames_dropped = 0
+
+    def reset(self, now_ms: int, rng: np.random.Generator | None = None) -> None:
+        if rng is not None:
+            self.rng = rng
+        self._in_flight.clear()
+        self._frame = 0
+        self._epoch_ms = now_ms
+        self._next_capture_ms = now_ms
+        self._last_arrival_ms = -1
+        self.frames_dropped = 0
+
+    def due(self, now_ms: int) -> bool:
+        return now_ms >= self._next_capture_ms
+
+    def capture(self, now_ms: int, poses: np.ndarray, ball_xy: tuple[float, float]) -> None:
+        """Capture a frame if one is due at ``now_ms``; ``poses`` is (n, 3) true x, y, θ."""
+        if now_ms < self._next_capture_ms:
+            return
+        p = self.profile
+        self._frame += 1
+        # Integer arithmetic: frame k is captured at epoch + floor(k·1000/fps) ms.
+        self._next_capture_ms = self._epoch_ms + self._frame * 1000 // p.frame_rate
+        rng = self.rng
+        if p.frame_drop and rng.random() < p.frame_drop:
+            self.frames_dropped += 1
+            return
+        n = self.n_robots
+        noise = rng.standard_normal(3 * n + 2)
+        misses = rng.random(n + 1) < p.detection_miss if p.detection_miss else np.zeros(n + 1, bool)
+        robots = []
+        for i in range(n):
+            if misses[i]:
+                robots.append(None)
+                continue
+            x, y, theta = poses[i]
+            robots.append((
+                float(x + p.position_noise * noise[3 * i]),
+                float(y + p.position_noise * noise[3 * i + 1]),
+                math.remainder(float(theta + p.heading_noise * noise[3 * i + 2]), 2 * math.pi),
+            ))
+        ball = None if misses[n] else (
+            float(ball_xy[0] + p.ball_noise * noise[3 * n]),
+            float(ball_xy[1] + p.ball_noise * noise[3 * n + 1]),
+        )
+        latency = p.latency_ms + (int(rng.integers(0, p.jitter_ms + 1)) if p.jitter_ms else 0)
+        arrival = max(now_ms + latency, self._last_arrival_ms)  # in order
+        self._last_arrival_ms = arrival
+        self._in_flight.append(VisionFrame(self._frame, now_ms, arrival, tuple(robots), ball))
+
+    def poll(self, now_ms: int) -> list[VisionFrame]:
+        """Frames that have arrived by ``now_ms``, oldest first."""
+        out = []
+        q = self._in_flight
+        while q and q[0].arrival_ms <= now_ms:
+            out.append(q.popleft())
+        return out
