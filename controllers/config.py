@@ -117,7 +117,7 @@ class Limits:
     max_wheel_speed: float = 1.6  # m/s rim; below the 1.78 m/s no-load speed at duty 1, 12 V,
     # so the wheel loop keeps headroom to track the set point
     max_speed: float = 1.85  # m/s world translational; forward motion tops out at 1.7/(sqrt3/2)
-    max_spin: float = 6.0  # rad/s; pure spin at 6 rad/s needs 0.51 m/s per wheel
+    max_spin: float = 5.0  # rad/s; pure spin at 5 rad/s needs 0.43 m/s per wheel
     # The paper is silent on set-point shaping, but its robot accelerates at about half
     # the top SSL robots' rate (Sec. 3), and a cheap gearmotor at full duty spins its wheels
     # (the slip behind the paper's drift). So the position loops' velocity command changes
@@ -125,8 +125,10 @@ class Limits:
     # second, and never exceeds the braking curve v = sqrt(2*d*max_deceleration).
     max_acceleration: float = 1.8  # m/s^2, world frame
     max_deceleration: float = 2.5  # m/s^2; under the wheels' grip, mu*g*2cos30/3 = 4.5
-    max_angular_acceleration: float = 15.0  # rad/s^2, spin command
-    max_angular_deceleration: float = 25.0  # rad/s^2, spin braking and its braking curve
+    # Faster spins slip the wheels enough to take dead reckoning well past the paper's
+    # 100 mm in 10 s (calibrated in docs/calibration.md).
+    max_angular_acceleration: float = 10.0  # rad/s^2, spin command
+    max_angular_deceleration: float = 15.0  # rad/s^2, spin braking and its braking curve
 
     def __post_init__(self) -> None:
         _check_positive(self, "max_wheel_speed", "max_speed", "max_spin", "max_acceleration",
@@ -140,14 +142,16 @@ class Limits:
 WHEEL_GAINS = PidGains(kp=0.4, ki=4.0, kd=0.0, tf=0.0, output_limit=1.0,
                        integrator_limit=0.3, kff=0.56)
 # Position loops (m -> m/s, rad -> rad/s): P of 2 1/s (4 1/s on heading), a little
-# derivative (filtered over two periods) to damp the approach; outputs cap at the robot's
-# speed limits. Calibrated in the simulator against the paper's Sec. 4 (docs/calibration.md):
+# derivative (filtered over two periods) to damp the approach. Calibrated in the simulator
+# against the paper's Sec. 4 (docs/calibration.md):
 # with the set-point shaping in Limits, kp = 2 reaches 0.5 m moves within 50 mm in about
 # 1.5 s and 4 m moves in about 4 s, as the paper's robot did (1.7 s and 4.2 s, worst of 20).
 # No integral by default: the wheel loops already remove steady velocity error, so the
 # position loop (velocity -> position is an integrator) has none, and an integral here only
 # overshoots; set ki to fight a steady push.
-TRANSLATION_GAINS = PidGains(kp=2.0, ki=0.0, kd=0.1, tf=0.04, output_limit=1.85,
+# The output limit is loose on purpose: Limits.max_speed caps the x-y command as a vector;
+# capping each axis on its own would bend the path of any move that is not axis-aligned.
+TRANSLATION_GAINS = PidGains(kp=2.0, ki=0.0, kd=0.1, tf=0.04, output_limit=20.0,
                              integrator_limit=0.2)
 HEADING_GAINS = PidGains(kp=4.0, ki=0.0, kd=0.1, tf=0.04, output_limit=6.0,
                          integrator_limit=0.5)
@@ -186,8 +190,9 @@ class Fusion:
     # same frame sent again; capture times of a resent frame scatter by the wait for the
     # Process Command task (one period) plus link jitter.
     repeat_window_ms: int = 40
-    # Added to every frame's age: the link's transit time plus the mean wait for the Process
-    # Command task, where these are known for a link (the team server cannot see them).
+    # Added to every frame's age: delay the team server cannot see. Frames are stamped on
+    # arrival by the UART receive interrupt and the team server adds the radio's transit
+    # time itself, so none by default; set it for a link with a known extra delay.
     age_offset_ms: int = 0
 
     def __post_init__(self) -> None:

@@ -6,12 +6,15 @@ run once per 20 ms period in the paper's order, by default one per 2 ms tick
 
     tick 0  wheel speed measurement     encoders -> wheel speeds and travel
     tick 1  position dead reckoning     travel -> odometry pose, logged; fused pose
-    tick 2  process command             link bytes -> target, vision frames, ball command
+    tick 2  process command             received frames -> target, vision frames, ball command
     tick 3  position error correction   vision frames -> correction of the fused pose
     tick 4  position control            fused pose, target -> wheel set points
     tick 5  wheel speed control         set points, wheel speeds -> motor duties
     tick 6  ball handling               ball sensor -> dribbler, kicker
     tick 7  send status                 status packet (+ tuning replies) -> link
+
+Besides the table, the UART's receive interrupt runs at every tick (in ``tick``): it drains
+the link and stamps each frame with its arrival, which the fusion needs to place vision.
 """
 
 from dataclasses import dataclass
@@ -31,8 +34,7 @@ from controllers.packets import (
     VALID_VISION,
     CommandPacket,
     PacketError,
-    StatusPacket,
-    encode_status,
+    encode_status_fields,
 )
 from controllers.pid import Pid, PidGains
 from controllers.scheduler import Scheduler, Task
@@ -67,9 +69,9 @@ class Firmware:
     __slots__ = (
         "_hal", "_config", "_period_s", "_age_offset_ms", "_scheduler", "_meter", "_odometry",
         "_log", "_position", "_wheel_pids", "_pids", "_ball", "_parser", "_tuning",
-        "_pending_vision", "_x", "_y", "_theta", "_target_x", "_target_y", "_target_theta",
-        "_commanded", "_target_commanded", "_sp1", "_sp2", "_sp3", "_duties", "_position_ms",
-        "_wheel_ms",
+        "_pending_vision", "_inbox", "_link_read", "_millis", "_scheduler_tick", "_x", "_y",
+        "_theta", "_target_x", "_target_y", "_target_theta", "_commanded", "_target_commanded",
+        "_sp1", "_sp2", "_sp3", "_duties", "_position_ms", "_wheel_ms",
     )
 
     def __init__(self, hal: Hal, config: FirmwareConfig | None = None) -> None:
@@ -95,6 +97,7 @@ class Firmware:
         self._parser = FrameParser.for_robot()
         self._tuning = OnlineTuning(self._pids, cfg)
         self._pending_vision: list[tuple[int, float, float, float]] = []
+        self._inbox: list[tuple[int, object]] = []  # (arrival ms, frame) until Process Command
         self._x, self._y, self._theta = x0, y0, wrap_angle(theta0)  # fused pose
         # With no command the robot holds its boot pose.
         self._target_x, self._target_y, self._target_theta = x0, y0, theta0
@@ -104,6 +107,10 @@ class Firmware:
         self._duties = (0.0, 0.0, 0.0)
         self._position_ms = self._wheel_ms = -1  # last run of each control task
         self._scheduler = Scheduler(self._task_table(), cfg.timing.tick_ms)
+        # Bound once: tick() runs at every tick.
+        self._link_read = hal.link_read
+        self._millis = hal.millis
+        self._scheduler_tick = self._scheduler.tick
 
     def _task_table(self) -> tuple[Task, ...]:
         """Sec. 3: the eight tasks in the paper's order, each once per period."""
@@ -124,8 +131,16 @@ class Firmware:
     # --- the scheduler's entry point ------------------------------------------------------
 
     def tick(self) -> None:
-        """Call once per scheduler tick (every config.timing.tick_ms of the HAL clock)."""
-        self._scheduler.tick(self._hal.millis())
+        """Call once per scheduler tick (every config.timing.tick_ms of the HAL clock).
+
+        Before the scheduler runs the tick's tasks, the UART's receive interrupt drains
+        the link: frames are stamped with the tick they arrived at, so a vision age is
+        counted from its packet's arrival, not from when the Process Command task gets to
+        it (up to a period later)."""
+        data = self._link_read()
+        if data:
+            self._receive(data)
+        self._scheduler_tick(self._millis())
 
     # --- read-only views ------------------------------------------------------------------
 
@@ -200,17 +215,24 @@ class Firmware:
         self._log.record(self._meter.measured_ms, x, y, theta)
         self._x, self._y, self._theta = self._log.corrected(x, y, theta)
 
-    def _process_command(self) -> None:
-        data = self._hal.link_read()
-        if not data:
-            return
+    def _receive(self, data: bytes) -> None:
+        now = self._scheduler.next_ms
+        inbox = self._inbox
         for frame in self._parser.feed(data):
+            inbox.append((now, frame))
+
+    def _process_command(self) -> None:
+        inbox = self._inbox
+        if not inbox:
+            return
+        for arrived_ms, frame in inbox:
             if type(frame) is CommandPacket:
-                self._apply_command(frame)
+                self._apply_command(frame, arrived_ms)
             else:
                 self._handle_tuning_request(frame)
+        inbox.clear()
 
-    def _apply_command(self, cmd: CommandPacket) -> None:
+    def _apply_command(self, cmd: CommandPacket, arrived_ms: int) -> None:
         """Paper: a new command overwrites the one in progress; the validity bits say
         which parts to use (a vision-only command still feeds the fusion)."""
         validity = cmd.validity
@@ -226,9 +248,8 @@ class Firmware:
             self._commanded = (cmd.target_x, cmd.target_y, cmd.target_theta)
             self._target_commanded = True
         if validity & VALID_VISION:
-            # Sec. 3.2: the frame was captured its age before now.
-            capture_ms = (self._scheduler.now_ms - round(cmd.vision_age * 1000.0)
-                          - self._age_offset_ms)
+            # Sec. 3.2: the frame was captured its age before the packet arrived.
+            capture_ms = arrived_ms - round(cmd.vision_age * 1000.0) - self._age_offset_ms
             self._pending_vision.append((capture_ms, cmd.vision_x, cmd.vision_y,
                                          cmd.vision_theta))
         if validity & VALID_BALL:
@@ -290,14 +311,14 @@ class Firmware:
     def _send_status(self) -> None:
         ball = self._ball
         tx, ty, ttheta = self._commanded
-        status = StatusPacket(tx, ty, ttheta, self._x, self._y, self._theta, ball.kick_force,
-                              ball.kick_command, ball.possession, ball.dribbler)
+        x, y = self._x, self._y
         try:
-            data = encode_status(status)
+            data = encode_status_fields(tx, ty, ttheta, x, y, self._theta, ball.kick_force,
+                                        ball.kick_command, ball.possession, ball.dribbler)
         except PacketError:  # a pose beyond the packet's +-9.999 m: saturate, never crash
-            status.target_x, status.target_y = _sendable(tx), _sendable(ty)
-            status.x, status.y = _sendable(self._x), _sendable(self._y)
-            data = encode_status(status)
+            data = encode_status_fields(_sendable(tx), _sendable(ty), ttheta, _sendable(x),
+                                        _sendable(y), self._theta, ball.kick_force,
+                                        ball.kick_command, ball.possession, ball.dribbler)
         self._hal.link_write(data + self._tuning.take_frames())
 
     # --- online tuning (Sec. 3.3) ---------------------------------------------------------

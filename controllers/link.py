@@ -92,6 +92,19 @@ class FrameParser:
     def feed(self, data: bytes) -> list[Any]:
         """Take the next bytes from the link; return the frames they completed."""
         buffer = self._buffer
+        if not buffer and data:
+            # Fast path, the usual case: exactly one whole fixed-length frame. Its decoder
+            # checks every byte, so it holds no other frame's start; anything else takes
+            # the careful path below.
+            kind = self._kinds.get(data[0])
+            if kind is not None and kind.length == len(data):
+                try:
+                    frame = kind.decode(data)
+                except PacketError:
+                    pass
+                else:
+                    self.ok[kind.name] += 1
+                    return [frame]
         buffer += data
         frames: list[Any] = []
         starts = self._starts

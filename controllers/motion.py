@@ -4,10 +4,9 @@ import math
 
 from controllers.config import Limits
 from controllers.kinematics import (
+    HALF_SQRT3,
     limit_planar_speed,
     limit_wheel_speeds,
-    wheel_speeds,
-    world_to_robot,
     wrap_angle,
 )
 from controllers.pid import Pid, PidGains
@@ -24,16 +23,25 @@ class PositionController:
     sqrt(2*max_deceleration*distance); likewise for the heading.
     """
 
-    __slots__ = ("x_pid", "y_pid", "theta_pid", "_limits", "_wheel_base", "vx", "vy", "omega")
+    __slots__ = ("x_pid", "y_pid", "theta_pid", "_wheel_base", "vx", "vy", "omega",
+                 "_max_speed", "_max_wheel", "_max_spin", "_accel", "_decel", "_alpha",
+                 "_alpha_decel")
 
     def __init__(self, x: PidGains, y: PidGains, theta: PidGains, limits: Limits,
                  wheel_base: float) -> None:
         self.x_pid = Pid(x)
         self.y_pid = Pid(y)
         self.theta_pid = Pid(theta, angular=True)  # error wrapped to +-pi: turn the short way
-        self._limits = limits
         self._wheel_base = wheel_base
         self.vx = self.vy = self.omega = 0.0  # last world-frame velocity command
+        # Copied into slots: this runs every period.
+        self._max_speed = limits.max_speed
+        self._max_wheel = limits.max_wheel_speed
+        self._max_spin = limits.max_spin
+        self._accel = limits.max_acceleration
+        self._decel = limits.max_deceleration
+        self._alpha = limits.max_angular_acceleration
+        self._alpha_decel = limits.max_angular_deceleration
 
     def reset(self) -> None:
         """Forget the three loops' state (after a wheel step test moved the robot)."""
@@ -51,41 +59,46 @@ class PositionController:
     def update(self, target_x: float, target_y: float, target_theta: float,
                x: float, y: float, theta: float, dt: float) -> tuple[float, float, float]:
         """One period: fused pose and target (m, m, rad) -> wheel set points (m/s)."""
-        limits = self._limits
         # Speed cap: the robot's limit, and the braking curve v = sqrt(2*a*d) that stops it
         # on the target.
-        ex = target_x - x
-        ey = target_y - y
-        cap = min(limits.max_speed,
-                  math.sqrt(2.0 * limits.max_deceleration * math.hypot(ex, ey)))
+        cap = math.sqrt(2.0 * self._decel * math.hypot(target_x - x, target_y - y))
+        if cap > self._max_speed:
+            cap = self._max_speed
         vx, vy = limit_planar_speed(self.x_pid.update(target_x, x, dt),
                                     self.y_pid.update(target_y, y, dt), cap)
         # Slew: relative to the last command, braking (the part of the change against it)
         # may take max_deceleration, everything else (speeding up, turning) max_acceleration.
-        vx, vy = _slew(self.vx, self.vy, vx, vy, limits.max_acceleration * dt,
-                       limits.max_deceleration * dt)
-        spin_cap = min(limits.max_spin, math.sqrt(
-            2.0 * limits.max_angular_deceleration * abs(wrap_angle(target_theta - theta))))
+        vx, vy = _slew(self.vx, self.vy, vx, vy, self._accel * dt, self._decel * dt)
         omega = self.theta_pid.update(target_theta, theta, dt)
+        spin_cap = math.sqrt(2.0 * self._alpha_decel * abs(wrap_angle(target_theta - theta)))
+        if spin_cap > self._max_spin:
+            spin_cap = self._max_spin
         if omega > spin_cap:
             omega = spin_cap
         elif omega < -spin_cap:
             omega = -spin_cap
         # Slew, as for the translation: braking by max_angular_deceleration, else by
         # max_angular_acceleration per second.
-        change = omega - self.omega
-        most = (limits.max_angular_deceleration if change * self.omega < 0.0
-                else limits.max_angular_acceleration) * dt
+        last = self.omega
+        change = omega - last
+        most = (self._alpha_decel if change * last < 0.0 else self._alpha) * dt
         if change > most:
-            omega = self.omega + most
+            omega = last + most
         elif change < -most:
-            omega = self.omega - most
+            omega = last - most
         self.vx = vx
         self.vy = vy
         self.omega = omega
-        vf, vn, omega = world_to_robot(vx, vy, omega, theta)
-        v1, v2, v3 = wheel_speeds(vf, vn, omega, self._wheel_base)
-        return limit_wheel_speeds(v1, v2, v3, limits.max_wheel_speed)
+        # Eq. 4 then Eq. 2, written out: this is the hottest arithmetic in the firmware.
+        c = math.cos(theta)
+        s = math.sin(theta)
+        vf = c * vx + s * vy
+        half_vn = 0.5 * (c * vy - s * vx)
+        spin = self._wheel_base * omega
+        v1 = HALF_SQRT3 * vf + half_vn + spin
+        v2 = -HALF_SQRT3 * vf + half_vn + spin
+        v3 = spin - 2.0 * half_vn
+        return limit_wheel_speeds(v1, v2, v3, self._max_wheel)
 
 
 def _slew(old_x: float, old_y: float, new_x: float, new_y: float, speed_up: float,

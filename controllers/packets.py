@@ -248,39 +248,49 @@ def encode_command(cmd: CommandPacket) -> bytes:
     ).encode("ascii")
 
 
+_STATUS_FORMAT = b"#%+05d%+05d%+04d%+05d%+05d%+04d%d%d%d."  # bytes % beats f-string + encode
+
+
 def encode_status(status: StatusPacket) -> bytes:
     """StatusPacket -> its 33 bytes; raises PacketError for a value it cannot send."""
-    # Fast path, every period on the robot: plain arithmetic, one range check. Anything
-    # odd falls through to the checked path below, which names what is wrong.
+    return encode_status_fields(status.target_x, status.target_y, status.target_theta,
+                                status.x, status.y, status.theta, status.kick_force,
+                                status.kick_command, status.possession, status.dribbler)
+
+
+def encode_status_fields(target_x: float, target_y: float, target_theta: float, x: float,
+                         y: float, theta: float, kick_force: int, kick_command: int,
+                         possession: bool, dribbler: int) -> bytes:
+    """encode_status without building a StatusPacket first (the robot does this each period)."""
+    # Fast path: plain arithmetic, one range check. Anything odd falls through to the
+    # checked path, which names what is wrong.
     try:
-        tx = status.target_x * 1000.0
-        ty = status.target_y * 1000.0
-        x = status.x * 1000.0
-        y = status.y * 1000.0
-        tth = math.degrees(wrap_angle(status.target_theta))
-        th = math.degrees(wrap_angle(status.theta))
+        tx = target_x * 1000.0
+        ty = target_y * 1000.0
+        px = x * 1000.0
+        py = y * 1000.0
+        tth = math.degrees(wrap_angle(target_theta))
+        th = math.degrees(wrap_angle(theta))
         tx = int(tx + 0.5) if tx >= 0.0 else -int(0.5 - tx)
         ty = int(ty + 0.5) if ty >= 0.0 else -int(0.5 - ty)
-        x = int(x + 0.5) if x >= 0.0 else -int(0.5 - x)
-        y = int(y + 0.5) if y >= 0.0 else -int(0.5 - y)
+        px = int(px + 0.5) if px >= 0.0 else -int(0.5 - px)
+        py = int(py + 0.5) if py >= 0.0 else -int(0.5 - py)
         tth = int(tth + 0.5) if tth >= 0.0 else -int(0.5 - tth)
         th = int(th + 0.5) if th >= 0.0 else -int(0.5 - th)
-        force = status.kick_force
-        kick = status.kick_command
-        dribbler = status.dribbler
-        possession = status.possession
         fast = (-MAX_MM <= tx <= MAX_MM and -MAX_MM <= ty <= MAX_MM
-                and -MAX_MM <= x <= MAX_MM and -MAX_MM <= y <= MAX_MM
-                and type(force) is int and 0 <= force <= 9
-                and type(kick) is int and 0 <= kick <= KICK_ON_BALL
+                and -MAX_MM <= px <= MAX_MM and -MAX_MM <= py <= MAX_MM
+                and type(kick_force) is int and 0 <= kick_force <= 9
+                and type(kick_command) is int and 0 <= kick_command <= KICK_ON_BALL
                 and type(dribbler) is int and 0 <= dribbler <= 9
                 and type(possession) is bool)
     except (TypeError, ValueError, OverflowError):
         fast = False
     if not fast:
-        return _encode_status_checked(status)
-    return (f"#{tx:+05d}{ty:+05d}{tth:+04d}{x:+05d}{y:+05d}{th:+04d}"
-            f"{force}{kick + 4 * possession}{dribbler}.").encode("ascii")
+        return _encode_status_checked(StatusPacket(target_x, target_y, target_theta, x, y,
+                                                   theta, kick_force, kick_command,
+                                                   possession, dribbler))
+    return _STATUS_FORMAT % (tx, ty, tth, px, py, th, kick_force,
+                             kick_command + 4 * possession, dribbler)
 
 
 def _encode_status_checked(status: StatusPacket) -> bytes:

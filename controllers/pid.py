@@ -100,15 +100,18 @@ class Pid:
 
     def update(self, setpoint: float, measurement: float, dt: float) -> float:
         """One control step of dt seconds; returns (and keeps in .output) the clamped output."""
+        if dt <= 0.0:  # no time has passed: nothing to integrate or differentiate
+            return self.output
         error = setpoint - measurement
-        if self._primed:
-            change = measurement - self._last_measurement
-            if self._angular:
-                change = wrap_angle(change)
-            # First-order low-pass of -d(measurement)/dt, discretised by backward Euler.
-            self._derivative += (dt / (self._tf + dt)) * (-change / dt - self._derivative)
-        else:
-            self._primed = True
+        if self._kd:  # the wheel loops have none: skip the filter's arithmetic
+            if self._primed:
+                change = measurement - self._last_measurement
+                if self._angular:
+                    change = wrap_angle(change)
+                # First-order low-pass of -d(measurement)/dt, discretised by backward Euler.
+                self._derivative += (dt / (self._tf + dt)) * (-change / dt - self._derivative)
+            else:
+                self._primed = True
         self._last_measurement = measurement
         if self._angular:
             error = wrap_angle(error)

@@ -75,6 +75,11 @@ class Scheduler:
     def tasks(self) -> tuple[Task, ...]:
         return self._tasks
 
+    @property
+    def next_ms(self) -> int:
+        """The slot time of the next tick to run, on the firmware's own clock."""
+        return 0 if self._due_ms is None else self.now_ms + self._tick_ms
+
     def tick(self, hal_ms: int) -> bool:
         """Run the tasks due at HAL time hal_ms (uint32, may wrap); True if a tick ran."""
         due = self._due_ms

@@ -83,19 +83,24 @@ class TuningClient:
         """Consume bytes from the robot; returns the frames they completed, in order."""
         frames = self.parser.feed(data)
         for frame in frames:
-            if isinstance(frame, StatusPacket):
-                self.status = frame
-            elif isinstance(frame, GainsReport):
-                self.gains[frame.loop] = frame.gains
-            elif isinstance(frame, StepTestStarted):
-                self.response = StepResponse(frame.loop, frame.amplitude, frame.duration,
-                                             frame.sample_period)
-            elif isinstance(frame, StepSample):
-                if self.response is not None and not self.response.complete:
-                    self.response.samples.append(frame)
-            elif isinstance(frame, StepTestEnded):
-                if self.response is not None and self.response.loop == frame.loop:
-                    self.response.ended = frame
-            elif isinstance(frame, Rejected):
-                self.rejections.append(frame)
+            self.handle(frame)
         return frames
+
+    def handle(self, frame: Any) -> None:
+        """Take one frame already decoded elsewhere (a team server that parses the link
+        once and hands the tuning replies on)."""
+        if isinstance(frame, StatusPacket):
+            self.status = frame
+        elif isinstance(frame, GainsReport):
+            self.gains[frame.loop] = frame.gains
+        elif isinstance(frame, StepTestStarted):
+            self.response = StepResponse(frame.loop, frame.amplitude, frame.duration,
+                                         frame.sample_period)
+        elif isinstance(frame, StepSample):
+            if self.response is not None and not self.response.complete:
+                self.response.samples.append(frame)
+        elif isinstance(frame, StepTestEnded):
+            if self.response is not None and self.response.loop == frame.loop:
+                self.response.ended = frame
+        elif isinstance(frame, Rejected):
+            self.rejections.append(frame)

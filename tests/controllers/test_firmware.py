@@ -155,10 +155,10 @@ def test_the_age_offset_adds_latency_the_team_server_cannot_see(offset_ms: int,
     robot.send(_goto(8.0, 0.0))
     run(fw, robot, 1500)  # cruising along x
     speed = (robot.seen(0)[0] - robot.seen(40)[0]) / 0.04
-    # A frame captured 100 ms before this period, processed 4 ms into it (tick 2): 104 ms
-    # old then, of which the team server saw 64 ms; the other 40 ms were the link's.
+    # A frame captured 100 ms before its packet reaches the UART (at the next tick), of
+    # which the team server saw 60 ms; the other 40 ms were the link's.
     x, y, theta = robot.seen(100)
-    robot.send(encode_command(CommandPacket(8.0, 0.0, 0.0, x, y, theta, 0.064,
+    robot.send(encode_command(CommandPacket(8.0, 0.0, 0.0, x, y, theta, 0.060,
                                             validity=VALID_TARGET | VALID_VISION)))
     run(fw, robot, 8)  # corrected at tick 3; the pose is that of the tick 0 encoder sample
     # Placed 40 ms too late in the log, the fix drags the estimate back by 40 ms of travel.

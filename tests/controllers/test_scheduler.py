@@ -103,13 +103,14 @@ def test_the_firmware_touches_the_hardware_on_its_tasks_ticks(offsets: tuple[int
         hal.ms += 2
     # The HAL calls each task makes, at its offset, once every 20 ms.
     for call, task in [("read_encoders", "wheel_speed_measurement"),
-                       ("link_read", "process_command"),
                        ("set_motor_duties", "wheel_speed_control"),
                        ("read_ball_sensor", "ball_handling"),
                        ("link_write", "send_status")]:
         offset = offsets[TASK_NAMES.index(task)]
         times = [ms - 1234 for ms, c in hal.calls if c == call]
         assert times == list(range(2 * offset, 6000, 20)), call
+    # The UART receive interrupt drains the link at every tick, outside the table.
+    assert [ms - 1234 for ms, c in hal.calls if c == "link_read"] == list(range(0, 6000, 2))
     assert fw.counters.overruns == 0
 
 
@@ -146,3 +147,4 @@ class _NullHal:
 
     def link_write(self, data: bytes) -> None:
         self.calls.append((self.ms, "link_write"))
+
