@@ -1,5 +1,5 @@
 # Two commands do all set-up on a fresh clone:
-#   make demo   runs the main job (creates .venv on first use)
+#   make demo   runs the main job, the paper's Section 4 reproduction (creates .venv on first use)
 #   make test   runs the test suite (creates .venv on first use)
 PYTHON ?= python3
 VENV   ?= .venv
@@ -7,7 +7,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 EXTRAS ?= train,tune,render,dev
 
-.PHONY: demo test test-slow test-all lint bench clean
+.PHONY: demo physics-demo test test-slow test-all lint bench clean
 
 # torch==2.13.0 goes in first: it is the CPU build on this machine's disk, and a
 # plain or open-ended torch requirement would pull a multi-GB CUDA build.
@@ -19,6 +19,9 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
+	$(PY) -m scripts.reproduce_paper
+
+physics-demo: $(STAMP)
 	$(PY) -m scripts.demo_physics
 
 test: $(STAMP)
@@ -34,6 +37,7 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) -m scripts.bench_physics
+	$(PY) -m scripts.bench_firmware
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .ruff_cache

@@ -34,6 +34,7 @@ from controllers.packets import (
     StatusPacket,
     encode_command,
 )
+from controllers.tuning_client import TuningClient
 
 KICK_WHEN = {"now": KICK_NOW, "on_ball": KICK_ON_BALL}
 BALL_RESEND_MS = 100  # ms; several status round trips (20 ms period + two link latencies)
@@ -108,6 +109,7 @@ class RobotClient:
         self.vision_capture_ms = -(10**9)
         self.status: StatusPacket | None = None
         self.status_ms = -(10**9)
+        self.tuning = TuningClient()  # online tuning replies (Sec. 3.3) land here
         self._epoch_ms = now_ms
         self._sent = 0
         self._next_send_ms = now_ms
@@ -121,6 +123,15 @@ class RobotClient:
                 raise ValueError(f"robot {self.robot_id}: target {name} must be finite "
                                  f"(got {value!r})")
         self.target = (x, y, theta)
+
+    def clear_target(self) -> None:
+        """Stop sending a target: the robot finishes the last one and holds it (commands
+        still carry vision). Needed during a tuning step test, which a target aborts."""
+        self.target = None
+
+    def send_raw(self, data: bytes) -> None:
+        """Write other frames (tuning requests) on the same link, between commands."""
+        self.transport.write(data)
 
     def set_ball(self, dribbler: int | None = None, kick_force: int | None = None,
                  kick: str | None = None) -> None:
@@ -165,6 +176,8 @@ class RobotClient:
                 self.counters.statuses += 1
                 self._ball_acked = BallIntent(frame.kick_force, frame.kick_command,
                                               frame.dribbler)
+            else:
+                self.tuning.handle(frame)
         if now_ms < self._next_send_ms:
             return
         if not self.transport.ready():
