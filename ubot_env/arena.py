@@ -94,13 +94,11 @@ class Arena:
             raise ParameterError(f"Arena firmware: need {n} configurations, got {len(firmware)}")
         self.firmware_configs = [firmware_config_for(rp, fc)
                                  for rp, fc in zip(self.world.robot_params, firmware, strict=True)]
-        tick_ms = self.firmware_configs[0].timing.tick_ms if n else 2
-        if any(fc.timing.tick_ms % self.world.params.timing.substep_ms
-               for fc in self.firmware_configs):
-            raise ParameterError(
-                "Arena: the firmware's tick_ms must be a multiple of the physics substep_ms "
-                f"({self.world.params.timing.substep_ms} ms)")
-        self._tick_ms = tick_ms
+        substep_ms = self.world.params.timing.substep_ms
+        self._tick_ms = [fc.timing.tick_ms for fc in self.firmware_configs]
+        if any(tick % substep_ms for tick in self._tick_ms):
+            raise ParameterError("Arena: the firmware's tick_ms must be a multiple of the "
+                                 f"physics substep_ms ({substep_ms} ms)")
         self.command_rate = command_rate
         self.known_start = known_start
         self.rng = np.random.default_rng()
@@ -135,10 +133,9 @@ class Arena:
             link.reset(self.rng)
         self.vision.reset(now, self.rng)
         self.latest_frame = None
-        period_ticks = self.firmware_configs[0].timing.period_ticks if self.n_robots else 1
         # Robots power up at different moments, so their periods are not in lockstep.
-        self.boot_ms = [now + self._tick_ms * int(self.rng.integers(0, period_ticks))
-                        for _ in range(self.n_robots)]
+        self.boot_ms = [now + fc.timing.tick_ms * int(self.rng.integers(0, fc.timing.period_ticks))
+                        for fc in self.firmware_configs]
         self.hals = [SimHal(world, i, self.links[i], self.boot_ms[i])
                      for i in range(self.n_robots)]
         self.firmwares = []
@@ -157,7 +154,7 @@ class Arena:
     def step(self, substeps: int = 1) -> None:
         """Advance everything by ``substeps`` physics substeps (2 ms each by default)."""
         world, vision, clients = self.world, self.vision, self.clients
-        firmwares, boot, tick = self.firmwares, self.boot_ms, self._tick_ms
+        firmwares, boot, ticks = self.firmwares, self.boot_ms, self._tick_ms
         for _ in range(substeps):
             now = world.time_ms
             for frame in vision.poll(now):
@@ -168,7 +165,7 @@ class Arena:
                 client.update(now)
             for i, fw in enumerate(firmwares):
                 since = now - boot[i]
-                if since >= 0 and since % tick == 0:
+                if since >= 0 and since % ticks[i] == 0:
                     fw.tick()
             if vision.due(now):
                 vision.capture(now, self.true_poses(), world.ball_state()[:2])

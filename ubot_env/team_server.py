@@ -95,11 +95,10 @@ class RobotClient:
         self.transport = transport
         self.command_rate = command_rate
         self.link_latency_ms = link_latency_ms
-        self.parser = FrameParser.for_team_server()
-        self.counters = ClientCounters()
         self.reset(0)
 
     def reset(self, now_ms: int) -> None:
+        """Forget everything about the last episode; the schedule restarts at ``now_ms``."""
         self.target: tuple[float, float, float] | None = None
         self.ball = BallIntent()
         self._ball_acked = BallIntent()  # what the robot's status packets echo

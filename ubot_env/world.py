@@ -30,6 +30,7 @@ from ubot_env.config import ParameterError
 from ubot_env.field import add_field
 from ubot_env.params import RobotParams, WorldParams
 
+_INF = math.inf
 ROBOT_COLLISION = 10
 BALL_COLLISION = 11
 
@@ -194,12 +195,17 @@ class World:
     # --- actuators --------------------------------------------------------------------------
     def set_duties(self, robot: int, d1: float, d2: float, d3: float) -> None:
         """Set a robot's three motor duties (clipped to [−1, 1] by the drive)."""
+        if not (-_INF < d1 < _INF and -_INF < d2 < _INF and -_INF < d3 < _INF):
+            raise ValueError(f"robot {robot}: motor duties must be finite (got {d1}, {d2}, {d3})")
         row = self.duties[robot]
         row[0] = d1
         row[1] = d2
         row[2] = d3
 
     def set_dribbler(self, robot: int, duty: float) -> None:
+        """Set a robot's dribbler duty (clipped to [0, 1] by the drive)."""
+        if not -_INF < duty < _INF:
+            raise ValueError(f"robot {robot}: dribbler duty must be finite (got {duty})")
         self.dribbler[robot] = duty
 
     def fire_kicker(self, robot: int, level: int) -> bool:

@@ -76,6 +76,10 @@ def test_teleports_reject_non_finite_values(world1):
         world1.set_ball(0.0, 0.0, math.inf, 0.0)
     with pytest.raises(ParameterError, match="robots"):
         World(robots=-1)
+    with pytest.raises(ValueError, match="robot 0: motor duties must be finite"):
+        world1.set_duties(0, 0.1, math.nan, 0.0)
+    with pytest.raises(ValueError, match="robot 0: dribbler duty must be finite"):
+        world1.set_dribbler(0, math.inf)
 
 
 def test_time_is_an_integer_count_of_substeps(world1):
