@@ -28,7 +28,7 @@ test: $(STAMP)
 	$(PY) -m pytest -q -m "not slow"
 
 test-slow: $(STAMP)
-	$(PY) -m pytest -q -m slow || [ $$? -eq 5 ]  # 5: none collected yet
+	$(PY) -m pytest -q -m slow
 
 test-all: test test-slow
 
