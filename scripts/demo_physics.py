@@ -39,8 +39,7 @@ def main(argv: list[str] | None = None) -> None:
     world = World(robots=4)
     f, ball_r = world.params.field, world.params.ball.radius
     world.set_robot_pose(0, 1.2, -0.3, 0.25)
-    reach = world.robot_params[0].front_offset + ball_r + 0.002
-    world.set_ball(1.2 + reach * math.cos(0.25), -0.3 + reach * math.sin(0.25))
+    world.set_ball(*world.ball_at_mouth(0))
     world.set_robot_pose(1, -1.0, 1.0, 0.0)
     world.set_robot_pose(2, -1.5, -1.0, 0.0)
     world.set_robot_pose(3, 0.0, 1.2, -math.pi / 2)

@@ -176,4 +176,4 @@ class Arena:
 
     def true_poses(self) -> np.ndarray:
         """(n, 3) true x, y, θ: the truth, for the vision server, rewards and tests."""
-        return np.array([self.world.robot_pose(i) for i in range(self.n_robots)])
+        return self.world.robot_poses()

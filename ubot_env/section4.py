@@ -108,6 +108,12 @@ def _angle_error(a: float, b: float) -> float:
     return math.remainder(a - b, 2 * math.pi)
 
 
+def _hold(arena: Arena, pose: tuple[float, float, float], ms: int) -> None:
+    """Command robot 0 to hold ``pose`` for ``ms``: vision fixes arrive, the robot settles."""
+    arena.clients[0].set_target(*pose)
+    arena.run_ms(ms)
+
+
 def run_move(arena: Arena, distance: float, direction: float, heading_offset: float,
              seed: int, settle_ms: int = 1500, timeout_ms: int = 10_000,
              wait_ms: int = 1000, record: bool = False) -> MoveTrial:
@@ -116,10 +122,8 @@ def run_move(arena: Arena, distance: float, direction: float, heading_offset: fl
     cx, cy = math.cos(direction) * distance / 2, math.sin(direction) * distance / 2
     start, goal = (-cx, -cy, heading), (cx, cy, heading)
     arena.reset(seed=seed, poses=[start], ball=(0.0, arena.world.params.field.half_width))
-    client = arena.clients[0]
-    client.set_target(*start)
-    arena.run_ms(settle_ms)  # vision fixes arrive, the robot holds its start
-    client.set_target(*goal)
+    _hold(arena, start, settle_ms)
+    arena.clients[0].set_target(*goal)
     t0 = arena.time_ms
     trace: dict[str, list] = {k: [] for k in ("t", "true", "fused", "odometry")}
     reached = heading_error = error_at = None
@@ -196,12 +200,11 @@ def kick_speed(profile: str = "enhanced", vision: str | VisionProfile = "ssl",
     """Ball speed (m/s) of a force-9 kick, commanded over the link as a team server does."""
     robot = override(RobotParams(), **{"kicker.profile": profile})
     arena = Arena([robot], vision=vision)
-    reach = robot.front_offset + arena.world.params.ball.radius + 0.002
-    arena.reset(seed=seed, poses=[(0.0, 0.0, 0.0)], ball=(reach, 0.0))
+    arena.reset(seed=seed, poses=[(0.0, 0.0, 0.0)])
+    arena.world.set_ball(*arena.world.ball_at_mouth(0))
     client = arena.clients[0]
-    client.set_target(0.0, 0.0, 0.0)
     client.set_ball(dribbler=9)
-    arena.run_ms(500)
+    _hold(arena, (0.0, 0.0, 0.0), 500)
     client.set_ball(kick="now", kick_force=9)
     best = 0.0
     for _ in range(250):  # 0.5 s
@@ -216,10 +219,8 @@ def top_speed_and_acceleration(vision: str | VisionProfile = "ssl",
     """Forward top speed and acceleration (m/s, m/s²) over a 5 m dash along the field."""
     arena = Arena(1, vision=vision)
     arena.reset(seed=seed, poses=[(-2.5, 0.0, 0.0)], ball=(0.0, 2.0))
-    client = arena.clients[0]
-    client.set_target(-2.5, 0.0, 0.0)
-    arena.run_ms(1000)
-    client.set_target(2.5, 0.0, 0.0)
+    _hold(arena, (-2.5, 0.0, 0.0), 1000)
+    arena.clients[0].set_target(2.5, 0.0, 0.0)
     speeds = []
     for _ in range(2000):  # 4 s at 2 ms
         arena.step()
@@ -243,9 +244,8 @@ def step_response(loop: str, amplitude: float, duration: float,
     """
     arena = Arena(1, vision=vision)
     arena.reset(seed=seed, poses=[(-1.0, 0.0, 0.0)], ball=(0.0, 2.0))
+    _hold(arena, (-1.0, 0.0, 0.0), 1000)
     client = arena.clients[0]
-    client.set_target(-1.0, 0.0, 0.0)
-    arena.run_ms(1000)
     client.clear_target()  # a commanded target would abort the test
     client.send_raw(client.tuning.start_step_test(loop, amplitude, duration))
     arena.run_ms(int(duration * 1000) + 500)

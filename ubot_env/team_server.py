@@ -168,7 +168,8 @@ class RobotClient:
     # --- the link -------------------------------------------------------------------------
     def update(self, now_ms: int) -> None:
         """Read what came back; send a command if one is due and the radio has room."""
-        for frame in self.parser.feed(self.transport.read()):
+        data = self.transport.read()
+        for frame in self.parser.feed(data) if data else ():
             if isinstance(frame, StatusPacket):
                 self.status = frame
                 self.status_ms = now_ms

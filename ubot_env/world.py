@@ -270,6 +270,21 @@ class World:
         ca, cp = self._layout[0], self._layout[1]
         return float(r[cp]), float(r[cp + 1]), float(r[ca])
 
+    def robot_poses(self) -> np.ndarray:
+        """True poses of all robots, (n, 3): x m, y m, θ rad wrapped to (−π, π]."""
+        n = self.n_robots
+        b = self._bodies
+        ca, cp = int(self._layout[0]), int(self._layout[1])
+        return np.column_stack(
+            [b[:n, cp], b[:n, cp + 1], np.remainder(b[:n, ca] + np.pi, 2 * np.pi) - np.pi]
+        )
+
+    def ball_at_mouth(self, robot: int, gap: float = 0.002) -> tuple[float, float]:
+        """Where the ball sits in a robot's mouth, ``gap`` (m) clear of its flat face."""
+        x, y, theta = self._pose_raw(robot)
+        reach = self.robot_params[robot].front_offset + self.params.ball.radius + gap
+        return x + reach * math.cos(theta), y + reach * math.sin(theta)
+
     def robot_pose(self, robot: int) -> tuple[float, float, float]:
         """True pose (x m, y m, θ rad wrapped to (−π, π])."""
         x, y, theta = self._pose_raw(robot)
@@ -322,10 +337,8 @@ class World:
     def state(self) -> WorldState:
         n = self.n_robots
         b = self._bodies
-        ca, cp, cv, cw = (int(v) for v in self._layout)
-        poses = np.column_stack(
-            [b[:n, cp], b[:n, cp + 1], np.remainder(b[:n, ca] + np.pi, 2 * np.pi) - np.pi]
-        )
+        cp, cv, cw = (int(v) for v in self._layout[1:])
+        poses = self.robot_poses()
         vels = np.column_stack([b[:n, cv], b[:n, cv + 1], b[:n, cw]])
         radius = self._wheel_c[:, :, dt_.RADIUS]
         return WorldState(

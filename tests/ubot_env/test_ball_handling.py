@@ -10,9 +10,7 @@ from ubot_env.world import World
 
 
 def _ball_at_mouth(world, robot=0, gap=0.002):
-    x, y, theta = world.robot_pose(robot)
-    reach = world.robot_params[robot].front_offset + world.params.ball.radius + gap
-    world.set_ball(x + reach * math.cos(theta), y + reach * math.sin(theta))
+    world.set_ball(*world.ball_at_mouth(robot, gap))
 
 
 @pytest.mark.parametrize(("profile", "top"), [("enhanced", 2.8), ("2015", 1.4)])

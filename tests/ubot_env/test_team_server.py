@@ -70,8 +70,8 @@ def test_bad_intents_raise_clearly():
 
 def _robot_with_ball(seed=0):
     arena = Arena(1, vision="ssl")
-    reach = arena.world.robot_params[0].front_offset + arena.world.params.ball.radius + 0.002
-    arena.reset(seed=seed, poses=[(0.0, 0.0, 0.0)], ball=(reach, 0.0))
+    arena.reset(seed=seed, poses=[(0.0, 0.0, 0.0)])
+    arena.world.set_ball(*arena.world.ball_at_mouth(0))
     arena.clients[0].set_target(0.0, 0.0, 0.0)
     arena.clients[0].set_ball(dribbler=9)
     arena.run_ms(300)
@@ -84,9 +84,7 @@ def test_a_kick_goes_out_once_and_a_repeat_kicks_again():
     client.set_ball(kick="now", kick_force=9)
     arena.run_ms(1000)
     assert len(arena.world.kicks) == 1 and arena.world.kicks[0][3] == pytest.approx(2.8)
-    x, y, _ = arena.world.robot_pose(0)
-    reach = arena.world.robot_params[0].front_offset + arena.world.params.ball.radius + 0.002
-    arena.world.set_ball(x + reach, y)  # put the ball back in the mouth
+    arena.world.set_ball(*arena.world.ball_at_mouth(0))  # put the ball back in the mouth
     arena.run_ms(1000)
     assert len(arena.world.kicks) == 1  # no second kick without a second request
     client.set_ball(kick="now", kick_force=5)
