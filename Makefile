@@ -11,11 +11,13 @@ EXTRAS ?= train,tune,render,dev
 
 # torch==2.13.0 goes in first: it is the CPU build on this machine's disk, and a
 # plain or open-ended torch requirement would pull a multi-GB CUDA build.
+# -qq: this machine's pip config names local indexes that lack most packages, and pip
+# warns about each one; errors still show.
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet torch==2.13.0
-	$(PY) -m pip install --quiet -e ".[$(EXTRAS)]"
+	$(PY) -m pip install -qq --upgrade pip
+	$(PY) -m pip install -qq torch==2.13.0
+	$(PY) -m pip install -qq -e ".[$(EXTRAS)]"
 	touch $(STAMP)
 
 demo: $(STAMP)
