@@ -18,7 +18,7 @@ truth is in ``arena.world`` for debugging, rewards and tests.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -111,6 +111,9 @@ class Arena:
         self.hals: list[SimHal] = []
         self.firmwares: list[Firmware] = []
         self.latest_frame: VisionFrame | None = None
+        # Called with every vision frame as it reaches the team server, oldest first
+        # (an env's ball tracker, a logger); they survive ``reset``.
+        self.frame_listeners: list[Callable[[VisionFrame], None]] = []
         self.reset()
 
     # --- episode ---------------------------------------------------------------------------
@@ -159,6 +162,8 @@ class Arena:
             now = world.time_ms
             for frame in vision.poll(now):
                 self.latest_frame = frame
+                for listener in self.frame_listeners:
+                    listener(frame)
                 for client, pose in zip(clients, frame.robots, strict=True):
                     client.on_vision(frame.capture_ms, pose)
             for client in clients:

@@ -162,6 +162,11 @@ class RobotClient:
             self.vision_capture_ms = capture_ms
 
     @property
+    def ball_pending(self) -> bool:
+        """Whether the robot has yet to echo the current ball-handling intent."""
+        return self.ball != self._ball_acked
+
+    @property
     def possession(self) -> bool:
         return bool(self.status and self.status.possession)
 
