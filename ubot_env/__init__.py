@@ -1,1 +1,13 @@
+"""The U-bot's world and its RL faces: field, plant, vision, links, the 2v2 match and its envs.
 
+Importing the package registers the gymnasium ids ``UbotSoccerSingle-v0`` and
+``UbotSoccerScore-v0`` (``ubot_env.single_agent``); the 2v2 PettingZoo env is
+``ubot_env.soccer.parallel_env()`` (AEC: ``ubot_env.soccer.env()``).
+"""
+
+import gymnasium
+
+for _id, _entry in (("UbotSoccerSingle-v0", "ubot_env.single_agent:UbotSoccerSingle"),
+                    ("UbotSoccerScore-v0", "ubot_env.single_agent:make_score_env")):
+    if _id not in gymnasium.envs.registration.registry:
+        gymnasium.register(_id, entry_point=_entry)

@@ -1,0 +1,356 @@
+"""What a team server knows, as a fixed-size vector, and what it may say, as an action vector.
+
+A team server has two sources (brief: policies see what a team server sees):
+the shared vision frames, late and noisy, and its own robots' status packets
+(fused pose, possession). :class:`VisionTracker` keeps the newest detection of
+every robot and of the ball and estimates velocities from the last frames;
+:class:`ObservationBuilder` turns that, the team's status packets, the score
+and the clock into one agent's vector in its team's frame (it attacks +x).
+:data:`OBSERVATION_FIELDS` is the one description of that vector: the env's
+space bounds, its docstring table and :func:`decode_observation` all come from it.
+
+:class:`ActionCodec` maps the policy's ``Box(-1, 1, (6,))`` to a team-server
+command (target pose in the team frame, kick, dribbler) and back.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from ubot_env.match import Pose
+from ubot_env.params import FieldParams
+from ubot_env.vision import VisionFrame
+
+AGE_CAP = 5.0  # s; ages (and never-seen objects) read as this at most
+ROBOT_SPEED_CAP = 5.0  # m/s; far above the U-bot's 1.9 m/s top speed
+BALL_SPEED_CAP = 10.0  # m/s; above a 2.8 m/s kick from a robot at full speed
+GOALS_CAP = 99
+TRACK_WINDOW_MS = 150  # ms; velocities are a least-squares fit over this much of the past
+TRACK_POINTS = 6  # detections at most in that fit
+
+
+@dataclass(frozen=True)
+class ObsField:
+    name: str
+    unit: str
+    bound: str  # which bound applies: "x", "y", "unit", "age", "flag", "robot_v", "ball_v", ...
+    meaning: str
+
+
+def _robot_vision_fields(who: str, label: str) -> list[ObsField]:
+    return [
+        ObsField(f"{who}_vision_x", "m", "x", f"{label}: x in the latest detection"),
+        ObsField(f"{who}_vision_y", "m", "y", f"{label}: y in the latest detection"),
+        ObsField(f"{who}_vision_cos", "1", "unit", f"{label}: cos θ, latest detection"),
+        ObsField(f"{who}_vision_sin", "1", "unit", f"{label}: sin θ, latest detection"),
+        ObsField(f"{who}_vision_vx", "m/s", "robot_v", f"{label}: x velocity from the frames"),
+        ObsField(f"{who}_vision_vy", "m/s", "robot_v", f"{label}: y velocity from the frames"),
+        ObsField(f"{who}_vision_age", "s", "age", f"{label}: age of that detection"),
+    ]
+
+
+def _status_fields(who: str, label: str) -> list[ObsField]:
+    return [
+        ObsField(f"{who}_status_x", "m", "x", f"{label}: fused x from its status packet"),
+        ObsField(f"{who}_status_y", "m", "y", f"{label}: fused y from its status packet"),
+        ObsField(f"{who}_status_cos", "1", "unit", f"{label}: cos of the fused θ"),
+        ObsField(f"{who}_status_sin", "1", "unit", f"{label}: sin of the fused θ"),
+        ObsField(f"{who}_possession", "0/1", "flag", f"{label}: its ball sensor sees the ball"),
+        ObsField(f"{who}_status_age", "s", "age", f"{label}: age of that status packet"),
+    ]
+
+
+OBSERVATION_FIELDS: tuple[ObsField, ...] = tuple(
+    _status_fields("self", "this robot")
+    + _status_fields("mate", "team mate")
+    + [
+        ObsField("ball_x", "m", "x", "ball: x in the latest detection"),
+        ObsField("ball_y", "m", "y", "ball: y in the latest detection"),
+        ObsField("ball_vx", "m/s", "ball_v", "ball: x velocity from the frames"),
+        ObsField("ball_vy", "m/s", "ball_v", "ball: y velocity from the frames"),
+        ObsField("ball_age", "s", "age", "ball: age of that detection"),
+    ]
+    + _robot_vision_fields("self", "this robot")
+    + _robot_vision_fields("mate", "team mate")
+    + _robot_vision_fields("opp0", "opponent _0")
+    + _robot_vision_fields("opp1", "opponent _1")
+    + [
+        ObsField("goals_for", "goals", "goals", "this team's score"),
+        ObsField("goals_against", "goals", "goals", "the other team's score"),
+        ObsField("time_left", "1", "fraction", "match time left, as a fraction of the match"),
+    ]
+)
+OBS_INDEX = {f.name: i for i, f in enumerate(OBSERVATION_FIELDS)}
+OBS_SIZE = len(OBSERVATION_FIELDS)
+
+
+def observation_bounds(field: FieldParams) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) of every observation entry: positions within the walls."""
+    ranges = {
+        "x": field.wall_half_length, "y": field.wall_half_width, "unit": 1.0,
+        "robot_v": ROBOT_SPEED_CAP, "ball_v": BALL_SPEED_CAP,
+    }
+    low, high = np.empty(OBS_SIZE, np.float32), np.empty(OBS_SIZE, np.float32)
+    for i, f in enumerate(OBSERVATION_FIELDS):
+        if f.bound in ranges:
+            low[i], high[i] = -ranges[f.bound], ranges[f.bound]
+        else:
+            low[i] = 0.0
+            high[i] = {"age": AGE_CAP, "flag": 1.0, "goals": GOALS_CAP, "fraction": 1.0}[f.bound]
+    return low, high
+
+
+def observation_table(field: FieldParams) -> str:
+    """The observation vector as a markdown table: index, name, meaning, unit, range."""
+    low, high = observation_bounds(field)
+    rows = ["| index | name | meaning | unit | range |", "| --- | --- | --- | --- | --- |"]
+    for i, f in enumerate(OBSERVATION_FIELDS):
+        rows.append(f"| {i} | `{f.name}` | {f.meaning} | {f.unit} | "
+                    f"[{low[i]:g}, {high[i]:g}] |")
+    return "\n".join(rows)
+
+
+# --- vision tracking ------------------------------------------------------------------------
+class _Track:
+    """Recent detections of one object: the newest one and a velocity fit."""
+
+    __slots__ = ("points", "pose", "capture_ms")
+
+    def __init__(self) -> None:
+        self.points: deque[tuple[int, float, float]] = deque(maxlen=TRACK_POINTS)
+        self.pose: tuple[float, ...] | None = None
+        self.capture_ms = 0
+
+    def add(self, capture_ms: int, pose: tuple[float, ...]) -> None:
+        self.pose = pose
+        self.capture_ms = capture_ms
+        self.points.append((capture_ms, pose[0], pose[1]))
+
+    def velocity(self) -> tuple[float, float]:
+        """Least-squares slope of x and y over the detections in the window (m/s)."""
+        pts = [p for p in self.points if p[0] >= self.capture_ms - TRACK_WINDOW_MS]
+        n = len(pts)
+        if n < 2:
+            return 0.0, 0.0
+        tm = sum(p[0] for p in pts) / n
+        xm = sum(p[1] for p in pts) / n
+        ym = sum(p[2] for p in pts) / n
+        stt = sum((p[0] - tm) ** 2 for p in pts)
+        if stt <= 0.0:
+            return 0.0, 0.0
+        vx = sum((p[0] - tm) * (p[1] - xm) for p in pts) / stt * 1000.0
+        vy = sum((p[0] - tm) * (p[2] - ym) for p in pts) / stt * 1000.0
+        return vx, vy
+
+
+class VisionTracker:
+    """The team servers' shared memory of the vision feed (each team sees the same camera)."""
+
+    def __init__(self, n_robots: int) -> None:
+        self.n_robots = n_robots
+        self.reset()
+
+    def reset(self) -> None:
+        self.robots = [_Track() for _ in range(self.n_robots)]
+        self.ball = _Track()
+        self.frames = 0
+
+    def on_frame(self, frame: VisionFrame) -> None:
+        self.frames += 1
+        for track, pose in zip(self.robots, frame.robots, strict=True):
+            if pose is not None:
+                track.add(frame.capture_ms, pose)
+        if frame.ball is not None:
+            self.ball.add(frame.capture_ms, frame.ball)
+
+
+# --- the observation -----------------------------------------------------------------------
+class ObservationBuilder:
+    """Builds each agent's vector from one snapshot of what the team servers know.
+
+    :meth:`snapshot` gathers, once per env step and in the world frame, every
+    robot's status row (x, y, cos θ, sin θ, possession, age) and every tracked
+    object's vision row (x, y, cos θ, sin θ, vx, vy, age; the ball's last); an
+    object never seen reads as zeros and ``AGE_CAP``. :meth:`build` turns those
+    into one agent's vector: the turn by π into the yellow frame flips the sign
+    of every entry but the ages and flags.
+    """
+
+    def __init__(self, field: FieldParams) -> None:
+        self.low, self.high = observation_bounds(field)
+
+    @staticmethod
+    def snapshot(statuses: list[tuple[Pose | None, bool, float]], tracker: VisionTracker,
+                 now_ms: int) -> tuple[np.ndarray, np.ndarray]:
+        """``statuses[i]``: robot i's (fused world pose or None, possession, age s)."""
+        status = np.zeros((len(statuses), 6))
+        for i, (pose, possession, age) in enumerate(statuses):
+            if pose is None:
+                status[i, 5] = AGE_CAP
+            else:
+                x, y, theta = pose
+                status[i] = (x, y, math.cos(theta), math.sin(theta), float(possession), age)
+        tracks = [*tracker.robots, tracker.ball]
+        vision = np.zeros((len(tracks), 7))
+        for i, track in enumerate(tracks):
+            pose = track.pose
+            if pose is None:
+                vision[i, 6] = AGE_CAP
+                continue
+            vx, vy = track.velocity()
+            theta = pose[2] if len(pose) > 2 else 0.0
+            vision[i] = (pose[0], pose[1], math.cos(theta), math.sin(theta), vx, vy,
+                         (now_ms - track.capture_ms) / 1000.0)
+        return status, vision
+
+    def build(self, sign: float, me: int, mate: int, opponents: tuple[int, int],
+              snapshot: tuple[np.ndarray, np.ndarray], goals: tuple[int, int],
+              time_left: float) -> np.ndarray:
+        """One agent's vector; ``sign`` is the team's (+1 blue, −1 yellow)."""
+        status, vision = snapshot
+        own = status[[me, mate]]
+        own[:, :4] *= sign
+        seen = vision[[me, mate, *opponents]]
+        seen[:, :6] *= sign
+        ball = vision[-1]
+        obs = np.concatenate([
+            own.ravel(),
+            (sign * ball[0], sign * ball[1], sign * ball[4], sign * ball[5], ball[6]),
+            seen.ravel(),
+            (goals[0], goals[1], time_left),
+        ]).astype(np.float32)
+        np.clip(obs, self.low, self.high, out=obs)
+        return obs
+
+
+@dataclass(frozen=True)
+class ObservedRobot:
+    """A robot as one team server sees it, in that team's frame."""
+
+    x: float
+    y: float
+    theta: float
+    vx: float = 0.0
+    vy: float = 0.0
+    age: float = 0.0  # s since the information was captured (AGE_CAP: never)
+    possession: bool = False  # own robots' status packets only
+
+
+@dataclass(frozen=True)
+class TeamObservation:
+    """:data:`OBSERVATION_FIELDS` decoded, in the team frame (SI units)."""
+
+    me: ObservedRobot  # from this robot's own status packet (fused pose)
+    mate: ObservedRobot  # from the mate's status packet
+    ball: ObservedRobot  # vision; theta is 0
+    vision: tuple[ObservedRobot, ObservedRobot, ObservedRobot, ObservedRobot]  # me, mate, opp0/1
+    goals_for: int
+    goals_against: int
+    time_left: float  # fraction of the match
+
+
+def decode_observation(obs: np.ndarray) -> TeamObservation:
+    """Read an observation vector back into named quantities (what scripted agents use)."""
+    o = np.asarray(obs, dtype=np.float64)
+    if o.shape != (OBS_SIZE,):
+        raise ValueError(f"an observation has shape ({OBS_SIZE},), got {o.shape}")
+    ix = OBS_INDEX
+
+    def status(who: str) -> ObservedRobot:
+        return ObservedRobot(o[ix[f"{who}_status_x"]], o[ix[f"{who}_status_y"]],
+                             math.atan2(o[ix[f"{who}_status_sin"]], o[ix[f"{who}_status_cos"]]),
+                             age=o[ix[f"{who}_status_age"]],
+                             possession=bool(o[ix[f"{who}_possession"]] > 0.5))
+
+    def seen(who: str) -> ObservedRobot:
+        return ObservedRobot(o[ix[f"{who}_vision_x"]], o[ix[f"{who}_vision_y"]],
+                             math.atan2(o[ix[f"{who}_vision_sin"]], o[ix[f"{who}_vision_cos"]]),
+                             o[ix[f"{who}_vision_vx"]], o[ix[f"{who}_vision_vy"]],
+                             o[ix[f"{who}_vision_age"]])
+
+    ball = ObservedRobot(o[ix["ball_x"]], o[ix["ball_y"]], 0.0, o[ix["ball_vx"]],
+                         o[ix["ball_vy"]], o[ix["ball_age"]])
+    return TeamObservation(
+        me=status("self"), mate=status("mate"), ball=ball,
+        vision=(seen("self"), seen("mate"), seen("opp0"), seen("opp1")),
+        goals_for=int(round(o[ix["goals_for"]])), goals_against=int(round(o[ix["goals_against"]])),
+        time_left=float(o[ix["time_left"]]),
+    )
+
+
+# --- the action ----------------------------------------------------------------------------
+KICK_CHOICES = ("none", "on_ball", "now")
+ACTION_FIELDS = (
+    ("target_x", "target x (team frame), or Δx with relative targets; scaled to the half length"),
+    ("target_y", "target y (team frame), or Δy; scaled to the half width"),
+    ("target_theta", "target heading / π (team frame), or Δθ / π"),
+    ("kick", "< −1/3: no kick (cancels an armed one); < 1/3: kick when the ball is in the "
+             "mouth; else: kick now"),
+    ("kick_force", "kick level 1..9, linear over [−1, 1]"),
+    ("dribbler", "> 0: dribbler on"),
+)
+ACTION_SIZE = len(ACTION_FIELDS)
+
+
+@dataclass(frozen=True)
+class TeamCommand:
+    """An action decoded: what the team server sends one robot (team frame, SI)."""
+
+    x: float
+    y: float
+    theta: float
+    kick: str = "none"  # one of KICK_CHOICES
+    kick_force: int = 9  # 1..9
+    dribbler: bool = False
+
+
+class ActionCodec:
+    """``Box(-1, 1, (6,))`` ⇄ :class:`TeamCommand`.
+
+    Absolute targets scale x to ±``field.half_length`` and y to ±``half_width``;
+    relative ones (``relative=True``) scale both to ±``reach`` metres of offset
+    from the robot's own known pose, and θ to an offset of ±π.
+    """
+
+    def __init__(self, field: FieldParams, relative: bool = False, reach: float = 1.0) -> None:
+        if not reach > 0:
+            raise ValueError(f"ActionCodec reach must be > 0 (got {reach!r})")
+        self.relative = relative
+        self.scale_x = reach if relative else field.half_length
+        self.scale_y = reach if relative else field.half_width
+
+    def decode(self, action: np.ndarray) -> TeamCommand:
+        a = np.clip(action, -1.0, 1.0)
+        k = float(a[3])
+        kick = KICK_CHOICES[0 if k < -1 / 3 else 1 if k < 1 / 3 else 2]
+        return TeamCommand(float(a[0]) * self.scale_x, float(a[1]) * self.scale_y,
+                           float(a[2]) * math.pi, kick,
+                           int(round(1 + (float(a[4]) + 1) * 4)), bool(a[5] > 0))
+
+    def encode_absolute(self, command: TeamCommand, own_pose: Pose) -> np.ndarray:
+        """The action for an absolute team-frame target, whichever mode the codec is in:
+        with relative targets it becomes an offset from ``own_pose`` (the robot's
+        pose in its last status packet, team frame, as the env uses it)."""
+        if self.relative:
+            x, y, theta = own_pose
+            command = TeamCommand(command.x - x, command.y - y,
+                                  math.remainder(command.theta - theta, 2 * math.pi),
+                                  command.kick, command.kick_force, command.dribbler)
+        return self.encode(command)
+
+    def encode(self, command: TeamCommand) -> np.ndarray:
+        """The action that decodes to ``command`` (targets clipped to the scaled range)."""
+        if command.kick not in KICK_CHOICES:
+            raise ValueError(f"kick must be one of {KICK_CHOICES} (got {command.kick!r})")
+        if not 1 <= command.kick_force <= 9:
+            raise ValueError(f"kick_force must be 1..9 (got {command.kick_force!r})")
+        theta = math.remainder(command.theta, 2 * math.pi) / math.pi
+        a = np.array([command.x / self.scale_x, command.y / self.scale_y, theta,
+                      (-1.0, 0.0, 1.0)[KICK_CHOICES.index(command.kick)],
+                      (command.kick_force - 1) / 4 - 1, 1.0 if command.dribbler else -1.0],
+                     dtype=np.float32)
+        return np.clip(a, -1.0, 1.0)
