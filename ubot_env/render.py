@@ -50,7 +50,9 @@ class FieldRenderer:
         self.colours = list(colours) or [default[i % 4] for i in range(len(self.robots))]
         self.labels = list(labels) or [str(i) for i in range(len(self.robots))]
         self._outlines = [robot_outline(rp, arc_segments=16) for rp in self.robots]
-        self._font = ImageFont.load_default()
+        # Text and the ball stay legible on small frames (a 43 mm ball is 2 px at 100 px/m).
+        self._font = ImageFont.load_default(size=max(10, int(round(0.13 * self.ppm))))
+        self._ball_px = max(3.0, self.ball.radius * self.ppm)
         self._background = self._draw_background()
 
     def px(self, x: float, y: float) -> tuple[float, float]:
@@ -106,7 +108,7 @@ class FieldRenderer:
                    fill=colour, width=2)
         for g in ghosts:
             if g.theta is None:
-                r = self.ball.radius * self.ppm
+                r = self._ball_px
                 cx, cy = self.px(g.x, g.y)
                 d.ellipse([cx - r, cy - r, cx + r, cy + r], outline=BALL + (150,), width=1)
             else:
@@ -119,9 +121,10 @@ class FieldRenderer:
             d.line([self.px(x, y), tip], fill=(0, 0, 0), width=2)
             cx, cy = self.px(x, y)
             off = self.robots[i].radius * self.ppm
-            d.text((cx + off, cy - off - 8), self.labels[i], fill=(255, 255, 255), font=self._font)
+            d.text((cx + off, cy - off - self._font.size), self.labels[i], fill=(255, 255, 255),
+                   font=self._font)
         bx, by = state.ball[0], state.ball[1]
-        r = self.ball.radius * self.ppm
+        r = self._ball_px
         cx, cy = self.px(bx, by)
         d.ellipse([cx - r, cy - r, cx + r, cy + r], fill=BALL, outline=(90, 40, 0))
         if caption:

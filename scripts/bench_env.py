@@ -1,0 +1,87 @@
+"""Benchmark the full 2v2 env against the bare physics, in one run on one core.
+
+Prints env steps per second, µs per 20 ms tick and the real-time factor
+(simulated seconds per wall second) of ``UbotSoccer2v2`` (four firmwares,
+links, vision, referee, observations, rewards) with baseline, random and
+still teams, beside bare ``Space.step`` and the plant measured in the same run.
+The goal for now: the env with baseline actions at least 50× real time.
+
+    python -m scripts.bench_env [--seconds 60] [--repeats 3] [--json out/bench_env.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from agents.team import make_team, play_match
+from scripts.bench_physics import _duty_table, bench_bare, bench_plant
+from ubot_env.match import MatchRules
+from ubot_env.soccer import UbotSoccer2v2
+
+GOAL_REAL_TIME = 50.0
+
+
+def bench_env(seconds: float, blue: str, yellow: str, seed: int, vision: str) -> tuple[float, int]:
+    """Wall seconds and env steps for one match of ``seconds`` (its one reset included)."""
+    env = UbotSoccer2v2(rules=MatchRules(duration_s=seconds), vision=vision)
+    steps = 0
+
+    def on_step(env_, infos) -> None:
+        nonlocal steps
+        steps += 1
+
+    start = time.perf_counter()
+    play_match(env, make_team(blue), make_team(yellow), seed=seed, on_step=on_step)
+    return time.perf_counter() - start, steps
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=60.0, help="match time per repeat")
+    parser.add_argument("--repeats", type=int, default=3, help="best of this many repeats")
+    parser.add_argument("--vision", default="ssl")
+    parser.add_argument("--json", type=Path, help="also write the figures here")
+    args = parser.parse_args(argv)
+
+    tick_ms = 20
+    ticks = int(args.seconds * 1000 / tick_ms)
+    duties = _duty_table(ticks)
+    bench_plant(50, duties)  # compile and warm up
+    bench_env(2.0, "baseline", "baseline", 0, args.vision)
+    rows: dict[str, dict] = {}
+    for name, fn in (("bare pymunk", lambda: (bench_bare(ticks), 0)),
+                     ("plant", lambda: (bench_plant(ticks, duties), 0))):
+        best = min(fn()[0] for _ in range(args.repeats))
+        rows[name] = {"us_per_tick": best / ticks * 1e6}
+    for blue, yellow in (("baseline", "baseline"), ("random", "random"), ("still", "still")):
+        runs = [bench_env(args.seconds, blue, yellow, seed, args.vision)
+                for seed in range(args.repeats)]
+        wall, steps = min(runs)
+        rows[f"env, {blue} vs {yellow}"] = {"us_per_tick": wall / ticks * 1e6,
+                                            "env_steps_per_s": steps / wall}
+    bare = rows["bare pymunk"]["us_per_tick"]
+    for row in rows.values():
+        row["real_time_factor"] = tick_ms / 1000.0 / (row["us_per_tick"] * 1e-6)
+        row["ratio_to_bare"] = row["us_per_tick"] / bare
+
+    print(f"2v2, {args.seconds:.0f} s of match per run, best of {args.repeats}, one core, "
+          f"{args.vision} vision")
+    print(f"{'':<26} {'µs/tick':>9} {'× real time':>12} {'× bare':>8} {'env steps/s':>12}")
+    for name, row in rows.items():
+        sps = f"{row['env_steps_per_s']:12.0f}" if "env_steps_per_s" in row else f"{'':>12}"
+        print(f"{name:<26} {row['us_per_tick']:9.1f} {row['real_time_factor']:12.0f} "
+              f"{row['ratio_to_bare']:8.2f} {sps}")
+    factor = rows["env, baseline vs baseline"]["real_time_factor"]
+    print(f"goal: env with baseline actions ≥ {GOAL_REAL_TIME:.0f}× real time — "
+          f"{'met' if factor >= GOAL_REAL_TIME else 'NOT met'} ({factor:.0f}×)")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(rows, indent=2))
+    return rows
+
+
+if __name__ == "__main__":
+    main()
