@@ -121,3 +121,19 @@ def play_match(env: UbotSoccer2v2, blue: TeamPolicy, yellow: TeamPolicy, seed: i
         if on_step is not None:
             on_step(env, infos)
     return MatchResult(seed, env.score, infos["blue_0"]["match_time_s"], events)
+
+
+TEAM_NAMES = ("baseline", "still", "random")
+
+
+def make_team(name: str) -> TeamPolicy:
+    """A team policy by name: ``baseline`` (scripted), ``still`` or ``random``."""
+    if name == "baseline":
+        from agents.baseline import BaselineTeam
+
+        return BaselineTeam()
+    if name == "still":
+        return StillTeam()
+    if name == "random":
+        return RandomTeam()
+    raise ValueError(f"unknown team {name!r}; choose one of {', '.join(TEAM_NAMES)}")
