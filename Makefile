@@ -1,5 +1,5 @@
 # Two commands do all set-up on a fresh clone:
-#   make demo   runs the main job, the paper's Section 4 reproduction (creates .venv on first use)
+#   make demo   runs the main job: a 2v2 match, baseline vs baseline (creates .venv on first use)
 #   make test   runs the test suite (creates .venv on first use)
 PYTHON ?= python3
 VENV   ?= .venv
@@ -7,7 +7,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 EXTRAS ?= train,tune,render,dev
 
-.PHONY: demo physics-demo test test-slow test-all lint bench clean
+.PHONY: demo paper physics-demo test test-slow test-all lint bench clean
 
 # torch==2.13.0 goes in first: it is the CPU build on this machine's disk, and a
 # plain or open-ended torch requirement would pull a multi-GB CUDA build.
@@ -21,6 +21,9 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
+	$(PY) -m scripts.play
+
+paper: $(STAMP)
 	$(PY) -m scripts.reproduce_paper
 
 physics-demo: $(STAMP)
@@ -40,6 +43,7 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(PY) -m scripts.bench_physics
 	$(PY) -m scripts.bench_firmware
+	$(PY) -m scripts.bench_env
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .ruff_cache
