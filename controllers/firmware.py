@@ -261,9 +261,14 @@ class Firmware:
             return  # no vision: dead reckoning carries on under the last correction
         log = self._log
         first_fix = not log.initialised
+        applied = log.applied
         for capture_ms, x, y, theta in pending:
             log.fuse(capture_ms, x, y, theta)
         pending.clear()
+        if log.applied == applied:
+            # All ignored: the correction, and so the fused pose, is what Dead Reckoning
+            # left (it recomputes the fused pose whenever odometry moves).
+            return
         odometry = self._odometry
         x, y, theta = log.corrected(odometry.x, odometry.y, odometry.theta)
         self._position.pose_jumped(x - self._x, y - self._y, wrap_angle(theta - self._theta))

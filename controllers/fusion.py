@@ -86,7 +86,8 @@ class VisionDelayLog:
         return self._initialised
 
     def record(self, t_ms: int, x: float, y: float, theta: float) -> None:
-        """Log the dead-reckoned pose at t_ms; a second entry at the same time replaces it."""
+        """Log the dead-reckoned pose at t_ms, no earlier than the last entry's time; a second
+        entry at the same time replaces it."""
         head = self._head
         if not self._size or self._t[head] != t_ms:
             head = self._head = (head + 1) % self._capacity
@@ -104,23 +105,32 @@ class VisionDelayLog:
         if not size:
             return None
         t = self._t
-        newer = self._head
-        if t_ms >= t[newer]:
-            return (self._x[newer], self._y[newer], self._theta[newer])
+        newest = self._head
+        if t_ms >= t[newest]:
+            return (self._x[newest], self._y[newest], self._theta[newest])
         capacity = self._capacity
-        for _ in range(size - 1):
-            older = (newer - 1) % capacity
-            t_older = t[older]
-            if t_older <= t_ms:
-                f = (t_ms - t_older) / (t[newer] - t_older)
-                x, y, theta = self._x, self._y, self._theta
-                return (
-                    x[older] + f * (x[newer] - x[older]),
-                    y[older] + f * (y[newer] - y[older]),
-                    theta[older] + f * (theta[newer] - theta[older]),
-                )
-            newer = older
-        return None
+        first = newest - size + 1  # the oldest entry, as an unwrapped ring index
+        if t[first % capacity] > t_ms:
+            return None
+        # Times increase along the log: bisect for the neighbours around t_ms (lab vision,
+        # up to 1 s old, would otherwise walk back some 50 entries).
+        lo, hi = 0, size - 1  # entries since the oldest: t[lo] <= t_ms < t[hi]
+        while hi - lo > 1:
+            mid = (lo + hi) >> 1
+            if t[(first + mid) % capacity] <= t_ms:
+                lo = mid
+            else:
+                hi = mid
+        older = (first + lo) % capacity
+        newer = (first + hi) % capacity
+        t_older = t[older]
+        f = (t_ms - t_older) / (t[newer] - t_older)
+        x, y, theta = self._x, self._y, self._theta
+        return (
+            x[older] + f * (x[newer] - x[older]),
+            y[older] + f * (y[newer] - y[older]),
+            theta[older] + f * (theta[newer] - theta[older]),
+        )
 
     def oldest(self) -> tuple[float, float, float] | None:
         """The oldest logged pose, or None while the log is empty."""

@@ -1,6 +1,8 @@
 """Wheel speed measurement and position dead reckoning, the first two tasks of Sec. 3."""
 
-from controllers.kinematics import robot_to_world, robot_velocity, wrap_angle
+import math
+
+from controllers.kinematics import INV_SQRT3, wrap_angle
 
 
 def encoder_delta(now: int, before: int) -> int:
@@ -37,9 +39,12 @@ class WheelSpeedMeter:
         dt_ms = now_ms - self._last_ms
         self._last_ms = now_ms
         k = self._metres_per_count
-        d1 = encoder_delta(counts[0], last[0]) * k
-        d2 = encoder_delta(counts[1], last[1]) * k
-        d3 = encoder_delta(counts[2], last[2]) * k
+        c1, c2, c3 = counts
+        l1, l2, l3 = last
+        # encoder_delta, written out: this runs every period.
+        d1 = (((c1 - l1 + 0x8000) & 0xFFFF) - 0x8000) * k
+        d2 = (((c2 - l2 + 0x8000) & 0xFFFF) - 0x8000) * k
+        d3 = (((c3 - l3 + 0x8000) & 0xFFFF) - 0x8000) * k
         # Travel accumulates until dead reckoning takes it, so a skipped task loses none.
         self._d1 += d1
         self._d2 += d2
@@ -78,8 +83,14 @@ class DeadReckoning:
         The robot-frame step is rotated by the heading at the interval's midpoint, which is
         second-order accurate along a constant-twist arc.
         """
-        forward, lateral, turn = robot_velocity(d1, d2, d3, self._wheel_base)
-        dx, dy, _ = robot_to_world(forward, lateral, turn, self.theta + 0.5 * turn)
-        self.x += dx
-        self.y += dy
+        # robot_velocity (Eq. 1) and robot_to_world (Eq. 3), written out: this runs every
+        # period.
+        forward = (d1 - d2) * INV_SQRT3
+        lateral = (d1 + d2 - 2.0 * d3) / 3.0
+        turn = (d1 + d2 + d3) / (3.0 * self._wheel_base)
+        heading = self.theta + 0.5 * turn
+        c = math.cos(heading)
+        s = math.sin(heading)
+        self.x += c * forward - s * lateral
+        self.y += s * forward + c * lateral
         self.theta += turn

@@ -41,6 +41,9 @@ MAX_MM = 9999
 MAX_DEG = 180
 MAX_AGE_MS = 999
 
+_BYTES = (bytes, bytearray)
+_NUMBER = (int, float)  # what encode accepts for a position, angle or age (bool is an int)
+
 
 class PacketError(ValueError):
     """A frame that cannot be encoded or decoded; ``reason`` is one of length, framing,
@@ -168,15 +171,16 @@ def _out_of_range(kind: str, spans: dict[str, str], name: str, value: int,
 
 def decode_command(data: bytes) -> CommandPacket:
     """37 bytes -> CommandPacket in SI units; raises PacketError."""
-    if not isinstance(data, bytes | bytearray):
+    if not isinstance(data, _BYTES):
         raise PacketError(f"command packet: expected bytes, got {type(data).__name__}", "type")
     match = _COMMAND_PATTERN.fullmatch(data)
     if match is None:
         raise _explain(bytes(data), "command", COMMAND_START, COMMAND_LENGTH, _COMMAND_FIELDS)
     tx, ty, tth, vx, vy, vth, age, force, kick, dribbler, validity = map(int, match.groups())
-    for name, degrees in (("target_theta", tth), ("vision_theta", vth)):
-        if not -MAX_DEG <= degrees <= MAX_DEG:
-            raise _out_of_range("command", _COMMAND_BYTES, name, degrees, "-180 to +180 deg")
+    if not (-MAX_DEG <= tth <= MAX_DEG and -MAX_DEG <= vth <= MAX_DEG):
+        for name, degrees in (("target_theta", tth), ("vision_theta", vth)):
+            if not -MAX_DEG <= degrees <= MAX_DEG:
+                raise _out_of_range("command", _COMMAND_BYTES, name, degrees, "-180 to +180 deg")
     if kick > KICK_ON_BALL:
         raise _out_of_range("command", _COMMAND_BYTES, "kick_command", kick, "0-2")
     if validity > 7:
@@ -188,15 +192,16 @@ def decode_command(data: bytes) -> CommandPacket:
 
 def decode_status(data: bytes) -> StatusPacket:
     """33 bytes -> StatusPacket in SI units; raises PacketError."""
-    if not isinstance(data, bytes | bytearray):
+    if not isinstance(data, _BYTES):
         raise PacketError(f"status packet: expected bytes, got {type(data).__name__}", "type")
     match = _STATUS_PATTERN.fullmatch(data)
     if match is None:
         raise _explain(bytes(data), "status", STATUS_START, STATUS_LENGTH, _STATUS_FIELDS)
     tx, ty, tth, x, y, th, force, kick_and_possession, dribbler = map(int, match.groups())
-    for name, degrees in (("target_theta", tth), ("theta", th)):
-        if not -MAX_DEG <= degrees <= MAX_DEG:
-            raise _out_of_range("status", _STATUS_BYTES, name, degrees, "-180 to +180 deg")
+    if not (-MAX_DEG <= tth <= MAX_DEG and -MAX_DEG <= th <= MAX_DEG):
+        for name, degrees in (("target_theta", tth), ("theta", th)):
+            if not -MAX_DEG <= degrees <= MAX_DEG:
+                raise _out_of_range("status", _STATUS_BYTES, name, degrees, "-180 to +180 deg")
     possession, kick = divmod(kick_and_possession, 4)
     if kick > KICK_ON_BALL or possession > 1:
         raise _out_of_range("status", _STATUS_BYTES, "kick_and_possession",
@@ -230,8 +235,61 @@ def _digit(kind: str, name: str, value: int, top: int) -> int:
     return value
 
 
+_COMMAND_FORMAT = b"$%+05d%+05d%+04d%+05d%+05d%+04d%03d%d%d%d%d."
+
+
 def encode_command(cmd: CommandPacket) -> bytes:
     """CommandPacket -> its 37 bytes; raises PacketError for a value it cannot send."""
+    return encode_command_fields(cmd.target_x, cmd.target_y, cmd.target_theta, cmd.vision_x,
+                                 cmd.vision_y, cmd.vision_theta, cmd.vision_age, cmd.kick_force,
+                                 cmd.kick_command, cmd.dribbler, cmd.validity)
+
+
+def encode_command_fields(target_x: float, target_y: float, target_theta: float,
+                          vision_x: float, vision_y: float, vision_theta: float,
+                          vision_age: float, kick_force: int, kick_command: int, dribbler: int,
+                          validity: int) -> bytes:
+    """encode_command without building a CommandPacket first (a team server sends 60 a
+    second per robot)."""
+    # Fast path, as in encode_status_fields: the numbers the checked path accepts, its own
+    # arithmetic, one range check. Anything else falls through to the checked path, which
+    # gives the same bytes or names what is wrong.
+    tx, ty, tth, vx, vy, vth, age = (target_x, target_y, target_theta, vision_x, vision_y,
+                                     vision_theta, vision_age)
+    if (isinstance(tx, _NUMBER) and isinstance(ty, _NUMBER) and isinstance(tth, _NUMBER)
+            and isinstance(vx, _NUMBER) and isinstance(vy, _NUMBER)
+            and isinstance(vth, _NUMBER) and isinstance(age, _NUMBER)
+            and type(kick_force) is int and type(kick_command) is int
+            and type(dribbler) is int and type(validity) is int):
+        try:
+            tx *= 1000.0
+            ty *= 1000.0
+            vx *= 1000.0
+            vy *= 1000.0
+            age *= 1000.0
+            tth = math.degrees(wrap_angle(tth))
+            vth = math.degrees(wrap_angle(vth))
+            tx = int(tx + 0.5) if tx >= 0.0 else -int(0.5 - tx)
+            ty = int(ty + 0.5) if ty >= 0.0 else -int(0.5 - ty)
+            vx = int(vx + 0.5) if vx >= 0.0 else -int(0.5 - vx)
+            vy = int(vy + 0.5) if vy >= 0.0 else -int(0.5 - vy)
+            tth = int(tth + 0.5) if tth >= 0.0 else -int(0.5 - tth)
+            vth = int(vth + 0.5) if vth >= 0.0 else -int(0.5 - vth)
+        except (ValueError, OverflowError):  # nan or inf
+            pass
+        else:
+            if (-MAX_MM <= tx <= MAX_MM and -MAX_MM <= ty <= MAX_MM and -MAX_MM <= vx <= MAX_MM
+                    and -MAX_MM <= vy <= MAX_MM and 0.0 <= age < MAX_AGE_MS + 0.5
+                    and 0 <= kick_force <= 9 and 0 <= kick_command <= KICK_ON_BALL
+                    and 0 <= dribbler <= 9 and 0 <= validity <= 7):
+                return _COMMAND_FORMAT % (tx, ty, tth, vx, vy, vth, int(age + 0.5), kick_force,
+                                          kick_command, dribbler, validity)
+    return _encode_command_checked(CommandPacket(
+        target_x, target_y, target_theta, vision_x, vision_y, vision_theta, vision_age,
+        kick_force, kick_command, dribbler, validity))
+
+
+def _encode_command_checked(cmd: CommandPacket) -> bytes:
     age = cmd.vision_age
     if not isinstance(age, int | float) or not 0.0 <= age * 1000.0 < MAX_AGE_MS + 0.5:
         raise PacketError(f"command packet: vision_age = {age!r} s is outside 0-0.999 s",

@@ -83,6 +83,14 @@ class Scheduler:
     def tick(self, hal_ms: int) -> bool:
         """Run the tasks due at HAL time hal_ms (uint32, may wrap); True if a tick ran."""
         due = self._due_ms
+        if hal_ms == due:  # the usual call, right on time: the general path below, shortened
+            tick_ms = self._tick_ms
+            self._due_ms = (due + tick_ms) & _UINT32
+            ticks = self.ticks = self.ticks + 1
+            self.now_ms = ticks * tick_ms
+            for run in self._slots[ticks % self._frame]:
+                run()
+            return True
         if due is None:
             self._due_ms = (hal_ms + self._tick_ms) & _UINT32
             for run in self._slots[0]:

@@ -29,7 +29,7 @@ from ubot_env.link import BluetoothLink, LinkParams
 from ubot_env.params import RobotParams, WorldParams
 from ubot_env.sim_hal import SimHal
 from ubot_env.team_server import RobotClient
-from ubot_env.vision import VisionFrame, VisionProfile, VisionServer, vision_profile
+from ubot_env.vision import NEVER_MS, VisionFrame, VisionProfile, VisionServer, vision_profile
 from ubot_env.world import World
 
 Pose = tuple[float, float, float]
@@ -47,22 +47,26 @@ def firmware_config_for(robot: RobotParams, base: FirmwareConfig | None = None) 
 
 
 class LinkEnd:
-    """The team server's end of one robot's link, as a ``team_server.Transport``."""
+    """The team server's end of one robot's link, as a ``team_server.Transport``.
 
-    __slots__ = ("_link", "_world")
+    Like ``SimHal`` it reads the world's clock without the ``time_ms`` property's call:
+    the client calls these for every command and status packet."""
+
+    __slots__ = ("_to_robot", "_to_server", "_world")
 
     def __init__(self, link: BluetoothLink, world: World) -> None:
-        self._link = link
+        self._to_robot = link.to_robot
+        self._to_server = link.to_server
         self._world = world
 
     def write(self, data: bytes) -> None:
-        self._link.to_robot.send(self._world.time_ms * 1000, data)
+        self._to_robot.send(self._world._time_ms * 1000, data)
 
     def read(self) -> bytes:
-        return self._link.to_server.receive(self._world.time_ms * 1000)
+        return self._to_server.receive(self._world._time_ms * 1000)
 
     def ready(self) -> bool:
-        return self._link.to_robot.idle_at_us(self._world.time_ms * 1000)
+        return self._to_robot.idle_at_us(self._world._time_ms * 1000)
 
 
 class Arena:
@@ -99,6 +103,9 @@ class Arena:
         if any(tick % substep_ms for tick in self._tick_ms):
             raise ParameterError("Arena: the firmware's tick_ms must be a multiple of the "
                                  f"physics substep_ms ({substep_ms} ms)")
+        # Every firmware ticks at every substep (the default): once all have booted, step()
+        # need not work out whose tick is due.
+        self._tick_every_substep = all(tick == substep_ms for tick in self._tick_ms)
         self.command_rate = command_rate
         self.known_start = known_start
         self.rng = np.random.default_rng()
@@ -148,6 +155,19 @@ class Arena:
             self.firmwares.append(Firmware(self.hals[i], config))
         for client in self.clients:
             client.reset(now)
+        self._plan_steps()
+
+    def _plan_steps(self) -> None:
+        """What ``step`` calls, worked out once per episode rather than once per call."""
+        self._client_links = list(zip(self.clients, (link.to_server for link in self.links),
+                                      strict=True))
+        self._firmware_ticks = [(fw.tick, boot, tick) for fw, boot, tick
+                                in zip(self.firmwares, self.boot_ms, self._tick_ms, strict=True)]
+        self._ticks = [tick for tick, _, _ in self._firmware_ticks]
+        # From this time on, with every firmware ticking at every substep, all tick.
+        self._all_booted_ms = (max(self.boot_ms, default=0) if self._tick_every_substep
+                               else NEVER_MS)
+        self._planned_for = (self.firmwares, self.boot_ms)
 
     # --- time ------------------------------------------------------------------------------
     @property
@@ -155,26 +175,47 @@ class Arena:
         return self.world.time_ms
 
     def step(self, substeps: int = 1) -> None:
-        """Advance everything by ``substeps`` physics substeps (2 ms each by default)."""
-        world, vision, clients = self.world, self.vision, self.clients
-        firmwares, boot, ticks = self.firmwares, self.boot_ms, self._tick_ms
+        """Advance everything by ``substeps`` physics substeps (2 ms each by default).
+
+        Each substep, in this order: vision frames that have arrived go to the listeners
+        and the clients; each client reads its link and sends a command if one is due;
+        each firmware whose tick falls on this substep ticks; the camera captures if a
+        frame is due; the plant steps. What is not due is skipped, never deferred: a
+        client is called only when a command is due or bytes have reached its end of the
+        link (otherwise ``RobotClient.update`` does nothing), the vision server only at
+        its capture and arrival instants. So every packet and frame goes exactly when it
+        would if everything were called every substep.
+        """
+        planned_firmwares, planned_boots = self._planned_for
+        if planned_firmwares is not self.firmwares or planned_boots is not self.boot_ms:
+            self._plan_steps()  # someone replaced them since reset
+        world, vision = self.world, self.vision
+        clients, firmwares, ticks = self._client_links, self._firmware_ticks, self._ticks
+        all_booted_ms, world_step = self._all_booted_ms, world.step
         for _ in range(substeps):
-            now = world.time_ms
-            for frame in vision.poll(now):
-                self.latest_frame = frame
-                for listener in self.frame_listeners:
-                    listener(frame)
-                for client, pose in zip(clients, frame.robots, strict=True):
-                    client.on_vision(frame.capture_ms, pose)
-            for client in clients:
-                client.update(now)
-            for i, fw in enumerate(firmwares):
-                since = now - boot[i]
-                if since >= 0 and since % ticks[i] == 0:
-                    fw.tick()
-            if vision.due(now):
+            now = world._time_ms  # World.time_ms without the property's call
+            if now >= vision.next_arrival_ms:
+                for frame in vision.poll(now):
+                    self.latest_frame = frame
+                    for listener in self.frame_listeners:
+                        listener(frame)
+                    for (client, _), pose in zip(clients, frame.robots, strict=True):
+                        client.on_vision(frame.capture_ms, pose)
+            now_us = now * 1000
+            for client, from_robot in clients:
+                if now >= client.next_command_ms or now_us >= from_robot.next_arrival_us:
+                    client.update(now)
+            if now >= all_booted_ms:
+                for tick in ticks:
+                    tick()
+            else:
+                for tick, boot, every in firmwares:
+                    since = now - boot
+                    if since >= 0 and since % every == 0:
+                        tick()
+            if now >= vision.next_capture_ms:
                 vision.capture(now, self.true_poses(), world.ball_state()[:2])
-            world.step(1)
+            world_step(1)
 
     def run_ms(self, ms: int) -> None:
         self.step(ms // self.world.params.timing.substep_ms)

@@ -34,7 +34,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 from ubot_env.params import GRAVITY, WHEEL_ANGLES, BallParams, RobotParams
 
@@ -309,3 +311,93 @@ def plant_substep(
     forces[ball, 0] = ball_fx
     forces[ball, 1] = ball_fy
     forces[ball, 2] = -ball_c[BALL_INERTIA] * bodies[ball, cw] / ball_c[BALL_SPIN_DECAY]
+
+
+# --- whole substeps in compiled code ------------------------------------------------------
+# From Python a substep is four calls (this kernel, pymunk's bulk force write, Space.step,
+# its bulk state read), each costing more in the call than in the work. ``run_substeps``
+# loops over substeps here and calls chipmunk's C functions through their addresses, which
+# ``ubot_env.world`` looks up and passes in (and says when this may replace Space.step).
+# It lives beside the kernel because numba's cache checks only a function's own file:
+# editing the kernel must recompile this loop too.
+
+# Columns of the address table ``run_substeps`` takes (int64, filled by ubot_env.world).
+C_EACH_BODY = 0  # cpSpaceEachBody(space, iterator, data)
+C_SPACE_STEP = 1  # cpSpaceStep(space, dt)
+C_SPACE = 2  # the cpSpace*
+C_SET_ITERATOR = 3  # pymunk.batch's body iterator that writes forces ...
+C_SET_DATA = 4  # ... from this pmBatchedData (the force buffer)
+C_GET_ITERATOR = 5  # pymunk.batch's body iterator that reads state ...
+C_GET_DATA = 6  # ... into this pmBatchedData (the read buffer)
+C_FORCES_NUM = 7  # address of the force buffer's element count (a C int)
+C_STATE_NUM = 8  # address of the read buffer's element count (a C int)
+C_N_FORCES = 9  # the force buffer's full element count
+N_C_ADDRESSES = 10
+
+
+@intrinsic
+def _call_each_body(typingctx, function, space, iterator, data):
+    """``function(space, iterator, data)`` for C ``void f(void *, void *, void *)``; all ints."""
+    sig = types.void(function, space, iterator, data)
+
+    def codegen(context, builder, signature, args):
+        void_p = ir.IntType(8).as_pointer()
+        fn_type = ir.FunctionType(ir.VoidType(), [void_p, void_p, void_p])
+        fn = builder.inttoptr(args[0], fn_type.as_pointer())
+        builder.call(fn, [builder.inttoptr(a, void_p) for a in args[1:]])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def _call_space_step(typingctx, function, space, dt):
+    """``function(space, dt)`` for C ``void f(void *, double)``; function and space are ints."""
+    sig = types.void(function, space, dt)
+
+    def codegen(context, builder, signature, args):
+        void_p = ir.IntType(8).as_pointer()
+        fn_type = ir.FunctionType(ir.VoidType(), [void_p, ir.DoubleType()])
+        fn = builder.inttoptr(args[0], fn_type.as_pointer())
+        builder.call(fn, [builder.inttoptr(args[1], void_p), args[2]])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def _store_c_int(typingctx, address, value):
+    """Store ``value`` as a 32-bit C int at ``address`` (an int)."""
+    sig = types.void(address, value)
+
+    def codegen(context, builder, signature, args):
+        c_int = ir.IntType(32)
+        builder.store(builder.trunc(args[1], c_int), builder.inttoptr(args[0], c_int.as_pointer()))
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@njit(cache=True)
+def run_substeps(n, bodies, layout, n_robots, duties, dribbler, wheel_c, robot_c, ball_c,
+                 wheel_s, forces, encoders, dt, max_travel, c):
+    """``n`` whole substeps: per piece, this kernel, the force write, ``cpSpaceStep``, the
+    state read, exactly as ``World.step`` does them from Python (``c``: the C address
+    table, columns ``C_*``). ``bodies`` is the read buffer's memory, so it stays current."""
+    each, step, space = c[C_EACH_BODY], c[C_SPACE_STEP], c[C_SPACE]
+    forces_num, state_num, n_forces = c[C_FORCES_NUM], c[C_STATE_NUM], c[C_N_FORCES]
+    cv = layout[2]
+    for _ in range(n):
+        pieces = ball_splits(bodies, n_robots, cv, dt, max_travel)
+        h = dt / pieces
+        for _ in range(pieces):
+            plant_substep(bodies, layout, n_robots, duties, dribbler, wheel_c, robot_c, ball_c,
+                          wheel_s, forces, encoders, h)
+            # pymunk.batch.set_space_bodies: the iterator walks the buffer from element 0.
+            _store_c_int(forces_num, 0)
+            _call_each_body(each, space, c[C_SET_ITERATOR], c[C_SET_DATA])
+            _store_c_int(forces_num, n_forces)
+            _call_space_step(step, space, h)
+            # pymunk.batch.get_space_bodies after Buffer.clear(): it appends from element 0.
+            _store_c_int(state_num, 0)
+            _call_each_body(each, space, c[C_GET_ITERATOR], c[C_GET_DATA])

@@ -16,13 +16,16 @@ runs the paper's traffic at 19 % load, and leaves room for tuning frames.
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from ubot_env.config import require_int, require_range
+from ubot_env.random_draws import integer_draws
 
 BITS_PER_BYTE = 10  # UART 8N1: start + 8 data + stop
+NEVER_US = 1 << 62  # µs; "no bytes in flight", later than any simulation time
 
 
 @dataclass(frozen=True)
@@ -46,14 +49,22 @@ class LinkParams:
 
 
 class LinkChannel:
-    """One direction of the link. Times are integer µs so nothing drifts."""
+    """One direction of the link. Times are integer µs so nothing drifts.
+
+    ``next_arrival_us`` (read-only) is when the oldest write in flight arrives, or
+    ``NEVER_US`` with none: a reader polling every substep checks it before calling
+    :meth:`receive`, which would return b"" before then.
+    """
 
     def __init__(self, params: LinkParams, rng: np.random.Generator) -> None:
         self.params = params
         self.rng = rng
+        self._draws_rng: np.random.Generator | None = None  # the generator _draws is for
+        self._draws: Callable[[int], int] | None = None
         self._queue: deque[tuple[int, bytes]] = deque()  # (arrival µs, bytes)
         self._wire_free_us = 0
         self._last_arrival_us = 0
+        self.next_arrival_us = NEVER_US
         self.alive = True  # a dead channel swallows every write
         self.bytes_sent = 0
         self.writes_lost = 0
@@ -65,6 +76,7 @@ class LinkChannel:
         self._queue.clear()
         self._wire_free_us = 0
         self._last_arrival_us = 0
+        self.next_arrival_us = NEVER_US
         self.alive = True
         self.bytes_sent = self.writes_lost = self.bytes_corrupted = 0
 
@@ -79,9 +91,11 @@ class LinkChannel:
         if not data:
             return
         p = self.params
-        start = max(now_us, self._wire_free_us)
-        self._wire_free_us = start + p.transmit_us(len(data))
-        self.bytes_sent += len(data)
+        n_bytes = len(data)
+        start = self._wire_free_us if self._wire_free_us > now_us else now_us
+        # LinkParams.transmit_us, inline: two packets a period per robot come through here.
+        self._wire_free_us = start - (-n_bytes * BITS_PER_BYTE * 1_000_000 // p.baud)
+        self.bytes_sent += n_bytes
         rng = self.rng
         if not self.alive or (p.loss and rng.random() < p.loss):
             self.writes_lost += 1
@@ -95,20 +109,29 @@ class LinkChannel:
                     raw[i] ^= 1 << int(b)
                 data = bytes(raw)
                 self.bytes_corrupted += int(hit.size)
-        latency_us = 1000 * (p.latency_ms + (int(rng.integers(0, p.jitter_ms + 1))
-                                             if p.jitter_ms else 0))
-        arrival = max(self._wire_free_us + latency_us, self._last_arrival_us)  # a stream: in order
+        latency_ms = p.latency_ms
+        if p.jitter_ms:
+            if self._draws_rng is not rng:  # set up for this generator once
+                self._draws, self._draws_rng = integer_draws(rng), rng
+            latency_ms += self._draws(p.jitter_ms + 1)  # int(rng.integers(0, jitter + 1))
+        latency_us = 1000 * latency_ms
+        arrival = self._wire_free_us + latency_us
+        if arrival < self._last_arrival_us:  # a stream: in order
+            arrival = self._last_arrival_us
         self._last_arrival_us = arrival
+        if not self._queue:
+            self.next_arrival_us = arrival  # arrivals never decrease: the head stays first
         self._queue.append((arrival, data))
 
     def receive(self, now_us: int) -> bytes:
         """Everything that has arrived by ``now_us`` (b"" when nothing has)."""
-        q = self._queue
-        if not q or q[0][0] > now_us:
+        if self.next_arrival_us > now_us:
             return b""
+        q = self._queue
         chunks = []
         while q and q[0][0] <= now_us:
             chunks.append(q.popleft()[1])
+        self.next_arrival_us = q[0][0] if q else NEVER_US
         return b"".join(chunks)
 
 

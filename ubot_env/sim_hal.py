@@ -28,8 +28,10 @@ class SimHal:
         self._to_robot = link.to_robot
         self._to_server = link.to_server
 
+    # millis and link_read run at every tick of every robot, so they read the world's
+    # clock without the time_ms property's call.
     def millis(self) -> int:
-        return (self.world.time_ms - self.boot_ms) & CLOCK_MASK
+        return (self.world._time_ms - self.boot_ms) & CLOCK_MASK
 
     def read_encoders(self) -> tuple[int, int, int]:
         c1, c2, c3 = self.world.encoder_counts(self.robot)
@@ -48,7 +50,12 @@ class SimHal:
         self.world.fire_kicker(self.robot, level)
 
     def link_read(self) -> bytes:
-        return self._to_robot.receive(self.world.time_ms * 1000)
+        # Most ticks find nothing: check before calling receive.
+        now_us = self.world._time_ms * 1000
+        rx = self._to_robot
+        if rx.next_arrival_us > now_us:
+            return b""
+        return rx.receive(now_us)
 
     def link_write(self, data: bytes) -> None:
         self._to_server.send(self.world.time_ms * 1000, data)

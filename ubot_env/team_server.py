@@ -30,9 +30,8 @@ from controllers.packets import (
     VALID_BALL,
     VALID_TARGET,
     VALID_VISION,
-    CommandPacket,
     StatusPacket,
-    encode_command,
+    encode_command_fields,
 )
 from controllers.tuning_client import TuningClient
 
@@ -85,6 +84,10 @@ class RobotClient:
         command_rate: commands per second (the paper: up to 60).
         link_latency_ms: the radio's expected one-way latency, added to each
             vision age so the robot looks up the right moment in its log.
+
+    ``next_command_ms`` (read-only) is when the next command is due: until then, and
+    while nothing comes back, :meth:`update` does nothing, so a caller that knows its
+    transport has nothing to read may skip the call.
     """
 
     def __init__(self, robot_id: int, transport: Transport, command_rate: int = 60,
@@ -111,7 +114,7 @@ class RobotClient:
         self.tuning = TuningClient()  # online tuning replies (Sec. 3.3) land here
         self._epoch_ms = now_ms
         self._sent = 0
-        self._next_send_ms = now_ms
+        self.next_command_ms = now_ms
         self.counters = ClientCounters()
         self.parser = FrameParser.for_team_server()
 
@@ -164,7 +167,7 @@ class RobotClient:
     @property
     def ball_pending(self) -> bool:
         """Whether the robot has yet to echo the current ball-handling intent."""
-        return self.ball != self._ball_acked
+        return self.ball is not self._ball_acked and self.ball != self._ball_acked
 
     @property
     def possession(self) -> bool:
@@ -179,34 +182,49 @@ class RobotClient:
                 self.status = frame
                 self.status_ms = now_ms
                 self.counters.statuses += 1
-                self._ball_acked = BallIntent(frame.kick_force, frame.kick_command,
-                                              frame.dribbler)
+                self._ball_acked = self._echoed(frame)
             else:
                 self.tuning.handle(frame)
-        if now_ms < self._next_send_ms:
+        if now_ms < self.next_command_ms:
             return
         if not self.transport.ready():
             self.counters.commands_skipped_busy += 1
             return
         self._sent += 1
         # Integer schedule: command k goes at epoch + floor(k·1000/rate) ms.
-        self._next_send_ms = self._epoch_ms + self._sent * 1000 // self.command_rate
-        while self._next_send_ms <= now_ms:
+        self.next_command_ms = self._epoch_ms + self._sent * 1000 // self.command_rate
+        while self.next_command_ms <= now_ms:
             self._sent += 1
-            self._next_send_ms = self._epoch_ms + self._sent * 1000 // self.command_rate
-        self.transport.write(encode_command(self._command(now_ms)))
+            self.next_command_ms = self._epoch_ms + self._sent * 1000 // self.command_rate
+        self.transport.write(self._command(now_ms))
         self.counters.commands_sent += 1
 
-    def _command(self, now_ms: int) -> CommandPacket:
-        cmd = CommandPacket()
+    def _echoed(self, status: StatusPacket) -> BallIntent:
+        """The ball handling a status packet echoes: the current intent itself when equal
+        (then _command and ball_pending compare by identity first), else an equal copy."""
+        force, kick, dribbler = status.kick_force, status.kick_command, status.dribbler
+        for intent in (self.ball, self._ball_acked):
+            if (force == intent.kick_force and kick == intent.kick_command
+                    and dribbler == intent.dribbler):
+                return intent
+        return BallIntent(force, kick, dribbler)
+
+    def _command(self, now_ms: int) -> bytes:
+        """The command packet due now: the target, the newest vision pose and its age, and
+        the ball handling while it waits for its echo (the fields of a CommandPacket,
+        encoded without building one)."""
+        validity = 0
+        tx = ty = tth = 0.0
         if self.target is not None:
-            cmd.target_x, cmd.target_y, cmd.target_theta = self.target
-            cmd.validity |= VALID_TARGET
+            tx, ty, tth = self.target
+            validity = VALID_TARGET
+        vx = vy = vth = vision_age = 0.0
         age = now_ms - self.vision_capture_ms + self.link_latency_ms
         if self.vision is not None and 0 <= age <= MAX_AGE_MS:
-            cmd.vision_x, cmd.vision_y, cmd.vision_theta = self.vision
-            cmd.vision_age = age / 1000.0
-            cmd.validity |= VALID_VISION
+            vx, vy, vth = self.vision
+            vision_age = age / 1000.0
+            validity |= VALID_VISION
+        kick_force, kick_command, dribbler = 0, KICK_NONE, 0
         intent = self.ball
         if self._neutral_first:
             if self._ball_acked.kick_command == KICK_NONE:
@@ -215,12 +233,15 @@ class RobotClient:
             else:
                 intent = BallIntent(0, KICK_NONE, self.ball.dribbler)
         sent = self._ball_sent_ms
+        acked = self._ball_acked
         # Resend only after a round trip's wait, so one kick is never sent twice.
-        if intent != self._ball_acked and (sent is None or now_ms >= sent + BALL_RESEND_MS):
+        if (intent is not acked and intent != acked
+                and (sent is None or now_ms >= sent + BALL_RESEND_MS)):
             if sent is not None:
                 self.counters.ball_resends += 1
-            cmd.kick_force, cmd.kick_command, cmd.dribbler = (
+            kick_force, kick_command, dribbler = (
                 intent.kick_force, intent.kick_command, intent.dribbler)
-            cmd.validity |= VALID_BALL
+            validity |= VALID_BALL
             self._ball_sent_ms = now_ms
-        return cmd
+        return encode_command_fields(tx, ty, tth, vx, vy, vth, vision_age, kick_force,
+                                     kick_command, dribbler, validity)

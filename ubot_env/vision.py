@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +23,9 @@ from ubot_env.config import (
     require_non_negative,
     require_range,
 )
+from ubot_env.random_draws import integer_draws
+
+NEVER_MS = 1 << 62  # ms; "no frame in flight", later than any simulation time
 
 
 @dataclass(frozen=True)
@@ -92,7 +96,10 @@ class VisionServer:
     """Captures the world at the profile's frame rate and delivers frames late, in order.
 
     Call :meth:`capture` every substep with the world's time (it does work
-    only on capture instants) and :meth:`poll` to get what has arrived.
+    only on capture instants) and :meth:`poll` to get what has arrived. A caller
+    stepping fast may check ``next_capture_ms`` and ``next_arrival_ms`` (read-only:
+    the next capture instant, and when the oldest frame in flight arrives) and call
+    only when one is due.
     """
 
     def __init__(self, profile: str | VisionProfile, n_robots: int,
@@ -100,10 +107,13 @@ class VisionServer:
         self.profile = vision_profile(profile)
         self.n_robots = n_robots
         self.rng = rng
+        self._draws_rng: np.random.Generator | None = None  # the generator _draws is for
+        self._draws: Callable[[int], int] | None = None
         self._in_flight: deque[VisionFrame] = deque()
         self._frame = 0  # frames captured so far
         self._epoch_ms = 0  # capture times count from here
-        self._next_capture_ms = 0
+        self.next_capture_ms = 0
+        self.next_arrival_ms = NEVER_MS
         self._last_arrival_ms = -1
         self.frames_dropped = 0
 
@@ -113,52 +123,67 @@ class VisionServer:
         self._in_flight.clear()
         self._frame = 0
         self._epoch_ms = now_ms
-        self._next_capture_ms = now_ms
+        self.next_capture_ms = now_ms
+        self.next_arrival_ms = NEVER_MS
         self._last_arrival_ms = -1
         self.frames_dropped = 0
 
     def due(self, now_ms: int) -> bool:
-        return now_ms >= self._next_capture_ms
+        return now_ms >= self.next_capture_ms
 
     def capture(self, now_ms: int, poses: np.ndarray, ball_xy: tuple[float, float]) -> None:
         """Capture a frame if one is due at ``now_ms``; ``poses`` is (n, 3) true x, y, θ."""
-        if now_ms < self._next_capture_ms:
+        if now_ms < self.next_capture_ms:
             return
         p = self.profile
         self._frame += 1
         # Integer arithmetic: frame k is captured at epoch + floor(k·1000/fps) ms.
-        self._next_capture_ms = self._epoch_ms + self._frame * 1000 // p.frame_rate
+        self.next_capture_ms = self._epoch_ms + self._frame * 1000 // p.frame_rate
         rng = self.rng
         if p.frame_drop and rng.random() < p.frame_drop:
             self.frames_dropped += 1
             return
         n = self.n_robots
-        noise = rng.standard_normal(3 * n + 2)
-        misses = rng.random(n + 1) < p.detection_miss if p.detection_miss else np.zeros(n + 1, bool)
+        # Python floats from here: the same arithmetic as on numpy scalars, at a fraction
+        # of the cost per operation.
+        noise = rng.standard_normal(3 * n + 2).tolist()
+        misses = ((rng.random(n + 1) < p.detection_miss).tolist() if p.detection_miss
+                  else [False] * (n + 1))
+        position_noise, heading_noise, two_pi = p.position_noise, p.heading_noise, 2 * math.pi
+        rows = np.asarray(poses).tolist()
         robots = []
         for i in range(n):
             if misses[i]:
                 robots.append(None)
                 continue
-            x, y, theta = poses[i]
+            x, y, theta = rows[i]
             robots.append((
-                float(x + p.position_noise * noise[3 * i]),
-                float(y + p.position_noise * noise[3 * i + 1]),
-                math.remainder(float(theta + p.heading_noise * noise[3 * i + 2]), 2 * math.pi),
+                x + position_noise * noise[3 * i],
+                y + position_noise * noise[3 * i + 1],
+                math.remainder(theta + heading_noise * noise[3 * i + 2], two_pi),
             ))
         ball = None if misses[n] else (
             float(ball_xy[0] + p.ball_noise * noise[3 * n]),
             float(ball_xy[1] + p.ball_noise * noise[3 * n + 1]),
         )
-        latency = p.latency_ms + (int(rng.integers(0, p.jitter_ms + 1)) if p.jitter_ms else 0)
+        latency = p.latency_ms
+        if p.jitter_ms:
+            if self._draws_rng is not rng:  # set up for this generator once
+                self._draws, self._draws_rng = integer_draws(rng), rng
+            latency += self._draws(p.jitter_ms + 1)  # int(rng.integers(0, jitter + 1))
         arrival = max(now_ms + latency, self._last_arrival_ms)  # in order
         self._last_arrival_ms = arrival
+        if not self._in_flight:
+            self.next_arrival_ms = arrival  # in order: the head stays the first to arrive
         self._in_flight.append(VisionFrame(self._frame, now_ms, arrival, tuple(robots), ball))
 
     def poll(self, now_ms: int) -> list[VisionFrame]:
         """Frames that have arrived by ``now_ms``, oldest first."""
+        if now_ms < self.next_arrival_ms:
+            return []
         out = []
         q = self._in_flight
         while q and q[0].arrival_ms <= now_ms:
             out.append(q.popleft())
+        self.next_arrival_ms = q[0].arrival_ms if q else NEVER_MS
         return out

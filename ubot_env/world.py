@@ -7,12 +7,15 @@ an integer count of substeps; motor duties hold until changed, which the
 firmware does once per 20 ms tick.
 
 Speed matters here (the whole 2v2 stack must run far faster than real time),
-so a substep is four calls: one compiled kernel for all twelve wheel drives,
+so a substep is four steps: one compiled kernel for all twelve wheel drives,
 the dribblers and the ball's rolling resistance (``ubot_env.drivetrain``),
 write the forces in bulk with ``pymunk.batch``, ``Space.step``, and read every
-body back in bulk. Nothing is allocated per substep. A substep in which the
-ball would travel more than ``TimingParams.max_ball_travel`` is cut into
-equal pieces, so a fast ball never sinks deep into what it hits.
+body back in bulk. Nothing is allocated per substep, and ``step`` runs all
+four in compiled code, calling chipmunk's C functions directly
+(``drivetrain.run_substeps``), whenever the space has nothing that pymunk's
+Python ``Space.step`` would have to handle (see ``_NativeSpace``). A substep
+in which the ball would travel more than ``TimingParams.max_ball_travel`` is
+cut into equal pieces, so a fast ball never sinks deep into what it hits.
 """
 
 from __future__ import annotations
@@ -51,6 +54,65 @@ def robot_outline(params: RobotParams, arc_segments: int = 20) -> list[tuple[flo
         a = half + (2 * math.pi - 2 * half) * j / arc_segments
         points.append((params.radius * math.cos(a), params.radius * math.sin(a)))
     return points
+
+
+class _NativeSpace:
+    """The C side of a space, for ``drivetrain.run_substeps``: the address table it calls.
+
+    It needs pymunk's cffi internals (``pymunk.batch``'s ``ffi``/``lib``, a space's and a
+    buffer's C pointers); a pymunk without them leaves ``table`` None and ``World.step``
+    keeps to the Python calls. Calling ``cpSpaceStep`` directly skips what pymunk's
+    ``Space.step`` does around it: pending adds and removes (only made inside collision
+    callbacks), post-step callbacks, a mass check of newly added bodies and letting go of
+    removed shapes. ``quiet`` says when there is none of that to do (collision handlers
+    count: their callbacks may queue such work); otherwise ``World.step`` takes the
+    Python path.
+    """
+
+    __slots__ = ("_space", "_keep", "table")
+
+    def __init__(self, space: pymunk.Space, forces: batch.Buffer, reads: batch.Buffer) -> None:
+        self._space = space
+        self.table: np.ndarray | None = None
+        ffi, lib = getattr(batch, "ffi", None), getattr(batch, "lib", None)
+        if ffi is None or lib is None:  # pragma: no cover - a pymunk without them
+            return
+        try:
+            num = dict(ffi.typeof("pmFloatArray").fields)["num"]
+            if num.type is not ffi.typeof("int") or ffi.sizeof("int") != 4:
+                return  # pragma: no cover - a pymunk whose buffers differ
+            write, read = ffi.new("pmBatchedData *"), ffi.new("pmBatchedData *")
+            for data, fields, buffer in ((write, _WRITE_FIELDS, forces),
+                                         (read, _READ_FIELDS, reads)):
+                data.fields = fields.value
+                data.floatArray, data.intArray = buffer._float_arr, buffer._int_arr
+            self._keep = (write, read)  # C memory the table points at
+
+            def address(cdata) -> int:
+                return int(ffi.cast("uintptr_t", cdata))
+
+            table = np.zeros(dt_.N_C_ADDRESSES, dtype=np.int64)
+            table[dt_.C_EACH_BODY] = address(ffi.addressof(lib, "cpSpaceEachBody"))
+            table[dt_.C_SPACE_STEP] = address(ffi.addressof(lib, "cpSpaceStep"))
+            table[dt_.C_SPACE] = address(space._space)
+            table[dt_.C_SET_ITERATOR] = address(
+                ffi.addressof(lib, "pmSpaceBodySetIteratorFuncBatched"))
+            table[dt_.C_SET_DATA] = address(write)
+            table[dt_.C_GET_ITERATOR] = address(
+                ffi.addressof(lib, "pmSpaceBodyGetIteratorFuncBatched"))
+            table[dt_.C_GET_DATA] = address(read)
+            table[dt_.C_FORCES_NUM] = address(forces._float_arr) + num.offset
+            table[dt_.C_STATE_NUM] = address(reads._float_arr) + num.offset
+            table[dt_.C_N_FORCES] = forces._float_arr.num
+        except (AttributeError, KeyError, TypeError, ffi.error):  # pragma: no cover
+            return
+        self.table = table
+
+    def quiet(self) -> bool:
+        """Whether ``cpSpaceStep`` alone now does all that ``Space.step`` would."""
+        space = self._space
+        return not (space._handlers or space._post_step_callbacks or space._bodies_to_check
+                    or space._removed_shapes or space.threaded)
 
 
 @dataclass(frozen=True)
@@ -128,6 +190,8 @@ class World:
         self._last_kick_ms = np.full(n, -10**9, dtype=np.int64)
         self.kicks: list[tuple[int, int, int, float]] = []  # (time ms, robot, level, speed)
         self._substeps = 0
+        self._substep_ms = timing.substep_ms
+        self._time_ms = 0  # kept beside the substep count: every HAL call reads it
 
         layout = batch.get_body_layout(_READ_FIELDS)
         self._stride = layout.float_stride
@@ -136,7 +200,14 @@ class World:
              layout[batch.BodyFields.VELOCITY][0], layout[batch.BodyFields.ANGULAR_VELOCITY][0]],
             dtype=np.int64,
         )
+        self._ca, self._cp, self._cv, self._cw = (int(c) for c in self._layout)
+        self._pose_columns = np.array([self._cp, self._cp + 1, self._ca])
+        self._ball_radius = bp.radius
+        # (front offset m, half the mouth's width m, ball sensor range m) per robot
+        self._mouth_c = [(rp.front_offset, rp.mouth_width / 2, rp.ball_sensor_range)
+                         for rp in self.robot_params]
         self._read_buffer = batch.Buffer()
+        self._native = _NativeSpace(self.space, self._force_buffer, self._read_buffer)
         self._check_body_order()
         self._read()
         # The read buffer keeps its memory from now on (same bodies, same size), so
@@ -144,6 +215,17 @@ class World:
         self._bodies = np.frombuffer(self._read_buffer.float_buf(), dtype=np.float64).reshape(
             -1, self._stride
         )
+        # Item access without numpy's scalar machinery, for the per-robot accessors; the
+        # firmware sets duties and reads encoders once a period.
+        self._cells = memoryview(self._bodies)
+        self._encoder_cells = memoryview(self._encoders)
+        self._duty_cells = memoryview(self.duties)
+        self._dribbler_cells = memoryview(self.dribbler)
+        # What step() works with, in one tuple: one unpack beats a dozen attribute reads
+        # when the arena steps one substep at a time.
+        self._stepping = (self._bodies, self._layout, n, self._wheel_c, self._robot_c,
+                          self._ball_c, self._wheel_s, self._forces, self._encoders, self.dt,
+                          self._max_ball_travel, self._native.table)
         # Until placed, robots stand in a row beside the field, facing the field.
         fp = self.params.field
         park_y = -(fp.half_width + fp.boundary_width + fp.referee_width / 2)
@@ -165,7 +247,7 @@ class World:
     # --- time -----------------------------------------------------------------------------
     @property
     def time_ms(self) -> int:
-        return self._substeps * self.params.timing.substep_ms
+        return self._time_ms
 
     @property
     def substeps(self) -> int:
@@ -174,39 +256,47 @@ class World:
     def step(self, substeps: int | None = None) -> None:
         """Advance by ``substeps`` physics substeps (default: one 20 ms tick)."""
         n = self.substeps_per_tick if substeps is None else substeps
-        bodies, layout, nr = self._bodies, self._layout, self.n_robots
+        bodies, layout, nr, wc, rc, bc, ws, forces, enc, dt, travel, table = self._stepping
         duties, dribbler = self.duties, self.dribbler
-        wc, rc, bc, ws = self._wheel_c, self._robot_c, self._ball_c, self._wheel_s
-        forces, enc, dt = self._forces, self._encoders, self.dt
-        space, fbuf, rbuf = self.space, self._force_buffer, self._read_buffer
-        kernel, write, read = dt_.plant_substep, batch.set_space_bodies, batch.get_space_bodies
-        splits_of, cv, travel = dt_.ball_splits, int(layout[2]), self._max_ball_travel
-        for _ in range(n):
-            pieces = splits_of(bodies, nr, cv, dt, travel)
-            h = dt / pieces
-            for _ in range(pieces):
-                kernel(bodies, layout, nr, duties, dribbler, wc, rc, bc, ws, forces, enc, h)
-                write(space, _WRITE_FIELDS, fbuf)
-                space.step(h)
-                rbuf.clear()
-                read(space, _READ_FIELDS, rbuf)
+        if table is not None and self._native.quiet():
+            dt_.run_substeps(n, bodies, layout, nr, duties, dribbler, wc, rc, bc, ws, forces,
+                             enc, dt, travel, table)
+        else:
+            # The same, a call at a time, with pymunk's own Space.step.
+            space, fbuf, rbuf = self.space, self._force_buffer, self._read_buffer
+            kernel, cv = dt_.plant_substep, int(layout[2])
+            for _ in range(n):
+                pieces = dt_.ball_splits(bodies, nr, cv, dt, travel)
+                h = dt / pieces
+                for _ in range(pieces):
+                    kernel(bodies, layout, nr, duties, dribbler, wc, rc, bc, ws, forces, enc, h)
+                    batch.set_space_bodies(space, _WRITE_FIELDS, fbuf)
+                    space.step(h)
+                    rbuf.clear()
+                    batch.get_space_bodies(space, _READ_FIELDS, rbuf)
         self._substeps += n
+        self._time_ms = self._substeps * self._substep_ms
 
     # --- actuators --------------------------------------------------------------------------
     def set_duties(self, robot: int, d1: float, d2: float, d3: float) -> None:
         """Set a robot's three motor duties (clipped to [−1, 1] by the drive)."""
         if not (-_INF < d1 < _INF and -_INF < d2 < _INF and -_INF < d3 < _INF):
             raise ValueError(f"robot {robot}: motor duties must be finite (got {d1}, {d2}, {d3})")
-        row = self.duties[robot]
-        row[0] = d1
-        row[1] = d2
-        row[2] = d3
+        cells = self._duty_cells
+        if cells.obj is not self.duties:  # the array was replaced: follow it
+            cells = self._duty_cells = memoryview(self.duties)
+        cells[robot, 0] = d1
+        cells[robot, 1] = d2
+        cells[robot, 2] = d3
 
     def set_dribbler(self, robot: int, duty: float) -> None:
         """Set a robot's dribbler duty (clipped to [0, 1] by the drive)."""
         if not -_INF < duty < _INF:
             raise ValueError(f"robot {robot}: dribbler duty must be finite (got {duty})")
-        self.dribbler[robot] = duty
+        cells = self._dribbler_cells
+        if cells.obj is not self.dribbler:  # the array was replaced: follow it
+            cells = self._dribbler_cells = memoryview(self.dribbler)
+        cells[robot] = duty
 
     def fire_kicker(self, robot: int, level: int) -> bool:
         """Pulse the solenoid at ``level`` (1..9). Returns whether it fired (charged).
@@ -243,41 +333,45 @@ class World:
         return True
 
     # --- sensors ----------------------------------------------------------------------------
+    # The firmware reads these once a period per robot, so they use plain floats read
+    # through memoryviews: for one robot, a numba call or numpy's scalar indexing costs
+    # more than the arithmetic.
     def encoder_counts(self, robot: int) -> tuple[int, int, int]:
         """Integer quadrature counts per wheel since start (unbounded; a HAL wraps them)."""
-        e = self._encoders[robot]
-        return int(e[0]), int(e[1]), int(e[2])
+        e = self._encoder_cells
+        return e[robot, 0], e[robot, 1], e[robot, 2]
 
     def ball_sensor(self, robot: int) -> bool:
         """Whether the break-beam in the mouth sees the ball."""
         gap, lateral = self._mouth(robot)
-        rp = self.robot_params[robot]
-        return bool(abs(lateral) <= rp.mouth_width / 2
-                    and -self.params.ball.radius <= gap <= rp.ball_sensor_range)
+        _, half_width, sensor_range = self._mouth_c[robot]
+        return abs(lateral) <= half_width and -self._ball_radius <= gap <= sensor_range
 
     def _mouth(self, robot: int) -> tuple[float, float]:
-        """The ball relative to a robot's face: (surface gap m, lateral offset m)."""
-        x, y, theta = self._pose_raw(robot)
-        b = self._bodies[self.n_robots]
-        cp = self._layout[1]
-        return dt_.mouth_coordinates(x, y, theta, b[cp], b[cp + 1],
-                                     self.robot_params[robot].front_offset,
-                                     self.params.ball.radius)
+        """The ball relative to a robot's face: (surface gap m, lateral offset m).
+
+        ``drivetrain.mouth_coordinates``, which the kernel uses, written out in the same
+        operations, so it gives the same bits."""
+        b, ca, cp = self._cells, self._ca, self._cp
+        ball = self.n_robots
+        x, y, theta = b[robot, cp], b[robot, cp + 1], b[robot, ca]
+        dx = b[ball, cp] - x
+        dy = b[ball, cp + 1] - y
+        ct = math.cos(theta)
+        st = math.sin(theta)
+        return ct * dx + st * dy - self._mouth_c[robot][0] - self._ball_radius, -st * dx + ct * dy
 
     # --- truth and teleports ------------------------------------------------------------------
     def _pose_raw(self, robot: int) -> tuple[float, float, float]:
-        r = self._bodies[robot]
-        ca, cp = self._layout[0], self._layout[1]
-        return float(r[cp]), float(r[cp + 1]), float(r[ca])
+        b, cp = self._cells, self._cp
+        return b[robot, cp], b[robot, cp + 1], b[robot, self._ca]
 
     def robot_poses(self) -> np.ndarray:
         """True poses of all robots, (n, 3): x m, y m, θ rad wrapped to (−π, π]."""
-        n = self.n_robots
-        b = self._bodies
-        ca, cp = int(self._layout[0]), int(self._layout[1])
-        return np.column_stack(
-            [b[:n, cp], b[:n, cp + 1], np.remainder(b[:n, ca] + np.pi, 2 * np.pi) - np.pi]
-        )
+        out = self._bodies[:self.n_robots].take(self._pose_columns, axis=1)
+        theta = out[:, 2]
+        np.subtract(np.remainder(theta + np.pi, 2 * np.pi), np.pi, out=theta)
+        return out
 
     def ball_at_mouth(self, robot: int, gap: float = 0.002) -> tuple[float, float]:
         """Where the ball sits in a robot's mouth, ``gap`` (m) clear of its flat face."""
@@ -292,15 +386,13 @@ class World:
 
     def robot_velocity(self, robot: int) -> tuple[float, float, float]:
         """True world-frame velocity (vx m/s, vy m/s, ω rad/s)."""
-        r = self._bodies[robot]
-        cv, cw = self._layout[2], self._layout[3]
-        return float(r[cv]), float(r[cv + 1]), float(r[cw])
+        b, cv = self._cells, self._cv
+        return b[robot, cv], b[robot, cv + 1], b[robot, self._cw]
 
     def ball_state(self) -> tuple[float, float, float, float]:
         """True ball (x m, y m, vx m/s, vy m/s)."""
-        b = self._bodies[self.n_robots]
-        cp, cv = self._layout[1], self._layout[2]
-        return float(b[cp]), float(b[cp + 1]), float(b[cv]), float(b[cv + 1])
+        b, ball, cp, cv = self._cells, self.n_robots, self._cp, self._cv
+        return b[ball, cp], b[ball, cp + 1], b[ball, cv], b[ball, cv + 1]
 
     def set_robot_pose(self, robot: int, x: float, y: float, theta: float,
                        vx: float = 0.0, vy: float = 0.0, omega: float = 0.0) -> None:

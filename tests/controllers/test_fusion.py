@@ -156,3 +156,37 @@ def test_the_ring_buffer_keeps_the_last_capacity_entries() -> None:
     log.record(180, 99.0, 0.0, 0.0)  # the same time again replaces the newest entry
     assert log.odometry_at(180)[0] == 99.0
     assert log.oldest() == (6.0, 0.0, 0.0)
+
+
+def _odometry_at_by_walking_back(log: VisionDelayLog, t_ms: int):
+    """The log lookup the plain way: walk back from the newest entry (the reference for
+    odometry_at's bisection)."""
+    times, xs, ys, thetas = log._t, log._x, log._y, log._theta
+    newer = log._head
+    if not log._size:
+        return None
+    if t_ms >= times[newer]:
+        return (xs[newer], ys[newer], thetas[newer])
+    for _ in range(log._size - 1):
+        older = (newer - 1) % log._capacity
+        if times[older] <= t_ms:
+            f = (t_ms - times[older]) / (times[newer] - times[older])
+            return (xs[older] + f * (xs[newer] - xs[older]),
+                    ys[older] + f * (ys[newer] - ys[older]),
+                    thetas[older] + f * (thetas[newer] - thetas[older]))
+        newer = older
+    return None
+
+
+@settings(max_examples=60, deadline=None)
+@given(capacity=st.integers(2, 60), steps=st.lists(st.sampled_from([0, 1, 2, 7, 20, 20, 40]),
+                                                   max_size=150),
+       queries=st.lists(st.integers(-1600, 10), min_size=1, max_size=20))
+def test_odometry_at_bisects_to_the_entries_walking_back_finds(capacity, steps, queries):
+    log = VisionDelayLog(capacity, repeat_window_ms=40)
+    t = 0
+    for k, dt in enumerate(steps):
+        t += dt
+        log.record(t, 0.01 * k, -0.02 * k, 0.3 * k)
+        for q in queries:
+            assert log.odometry_at(t + q) == _odometry_at_by_walking_back(log, t + q)

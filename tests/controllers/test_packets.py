@@ -2,8 +2,9 @@
 
 import math
 
+import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from controllers.packets import (
@@ -13,6 +14,7 @@ from controllers.packets import (
     CommandPacket,
     PacketError,
     StatusPacket,
+    _encode_command_checked,
     decode_command,
     decode_status,
     encode_command,
@@ -181,3 +183,24 @@ def test_a_corrupted_command_never_decodes_to_something_else_silently(
 def test_decode_rejects_non_bytes() -> None:
     with pytest.raises(PacketError, match="expected bytes"):
         decode_command("$+0450")  # type: ignore[arg-type]
+
+
+_ANY_NUMBER = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True), st.floats(-12.0, 12.0),
+    st.integers(-20, 20), st.booleans(), st.floats(-1.0, 1.0).map(np.float64),
+    st.sampled_from([0.0005, -0.0005, 9.9995, -9.9995, 0.9995, 0.0004999, "1", None]))
+_ANY_DIGIT = st.one_of(st.integers(-1, 10), st.booleans(), st.sampled_from([2.0, np.int64(3)]))
+
+
+@settings(max_examples=500)
+@given(st.builds(CommandPacket, _ANY_NUMBER, _ANY_NUMBER, _ANY_NUMBER, _ANY_NUMBER,
+                 _ANY_NUMBER, _ANY_NUMBER, st.one_of(_ANY_NUMBER, st.floats(0.0, 0.9994)),
+                 _ANY_DIGIT, _ANY_DIGIT, _ANY_DIGIT, _ANY_DIGIT))
+def test_encode_commands_fast_path_gives_the_checked_paths_bytes_or_error(
+        cmd: CommandPacket) -> None:
+    def outcome(encode):
+        try:
+            return encode(cmd)
+        except PacketError as error:
+            return (str(error), error.reason)
+    assert outcome(encode_command) == outcome(_encode_command_checked)

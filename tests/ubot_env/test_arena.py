@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import controllers.firmware
-from controllers import Firmware
+from controllers import Firmware, FirmwareConfig
+from controllers.config import Timing
 from ubot_env.arena import Arena
 from ubot_env.link import LinkParams
 from ubot_env.section4 import fusion_trace
@@ -106,3 +107,72 @@ def test_same_seed_same_closed_loop_run():
         arena.run_ms(2000)
         runs.append((arena.true_poses(), [fw.pose for fw in arena.firmwares]))
     assert np.array_equal(runs[0][0], runs[1][0]) and runs[0][1] == runs[1][1]
+
+
+def _step_naively(arena, substeps):
+    """Arena.step without its skipping: every part called at every substep."""
+    world, vision = arena.world, arena.vision
+    for _ in range(substeps):
+        now = world.time_ms
+        for frame in vision.poll(now):
+            arena.latest_frame = frame
+            for listener in arena.frame_listeners:
+                listener(frame)
+            for client, pose in zip(arena.clients, frame.robots, strict=True):
+                client.on_vision(frame.capture_ms, pose)
+        for client in arena.clients:
+            client.update(now)
+        for fw, boot, config in zip(arena.firmwares, arena.boot_ms, arena.firmware_configs,
+                                    strict=True):
+            since = now - boot
+            if since >= 0 and since % config.timing.tick_ms == 0:
+                fw.tick()
+        vision.capture(now, arena.true_poses(), world.ball_state()[:2])
+        world.step(1)
+
+
+def _recorded_run(step):
+    """A busy, lossy run of three robots driven through ``step(arena, substeps)``; returns
+    every radio write (channel, µs, bytes), every vision frame and the states along the way."""
+    slow_ticks = FirmwareConfig(timing=Timing(tick_ms=4, task_offsets=(0, 1, 1, 2, 2, 3, 4, 4)))
+    arena = Arena(3, vision="lab", link=LinkParams(loss=0.05, corruption=0.002, jitter_ms=7),
+                  firmware=[FirmwareConfig(), slow_ticks, FirmwareConfig()], command_rate=45)
+    writes, frames, states = [], [], []
+    arena.frame_listeners.append(frames.append)
+    for i, link in enumerate(arena.links):
+        for name, channel in (("to_robot", link.to_robot), ("to_server", link.to_server)):
+            def send(now_us, data, send=channel.send, tag=(i, name)):
+                writes.append((tag, now_us, data))
+                send(now_us, data)
+            channel.send = send
+    chunks = [1, 3, 10, 7, 2, 1, 13]
+    for episode, seed in enumerate((5, 6)):
+        arena.reset(seed=seed, poses=[(-1.0, 0.0, 0.0), (0.5, 0.5, 1.0), (1.0, -0.5, 3.0)],
+                    ball=(-0.7, 0.0))
+        client = arena.clients
+        client[0].set_ball(dribbler=9, kick="on_ball", kick_force=6)
+        for k in range(250):
+            if k % 9 == 0:
+                client[k % 3].set_target(0.4 * math.cos(k), 0.3 * math.sin(k), 0.1 * k)
+            if k == 40:
+                client[2].set_ball(kick="now", kick_force=9)
+            if k == 60 and episode == 1:
+                client[1].clear_target()
+                client[1].send_raw(client[1].tuning.start_step_test("w2", 0.5, 0.4))
+            step(arena, chunks[k % len(chunks)])
+            states.append((arena.time_ms, arena.true_poses().tobytes(),
+                           [fw.pose for fw in arena.firmwares],
+                           [(c.status, c.status_ms, c.counters, c.vision) for c in client]))
+        states.append([c.tuning.response for c in client])
+    return writes, frames, states
+
+
+def test_skipping_what_is_not_due_changes_nothing():
+    """Every packet at the same µs, every frame, every pose bit for bit: Arena.step's
+    skipping (idle clients, the vision server between its instants, a shared tick plan)
+    is the same as calling every part at every substep."""
+    fast = _recorded_run(lambda arena, n: arena.step(n))
+    naive = _recorded_run(_step_naively)
+    writes, frames, states = fast
+    assert len(writes) > 1000 and len(frames) > 100 and states[-1][1] is not None
+    assert fast == naive

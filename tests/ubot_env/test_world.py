@@ -5,8 +5,9 @@ import math
 import numpy as np
 import pytest
 
+from ubot_env import drivetrain
 from ubot_env.config import ParameterError
-from ubot_env.world import World
+from ubot_env.world import BALL_COLLISION, ROBOT_COLLISION, World
 
 
 def _scripted_match(seed_offset=0.0):
@@ -86,3 +87,74 @@ def test_time_is_an_integer_count_of_substeps(world1):
     world1.step()
     world1.step(3)
     assert world1.time_ms == 26 and world1.substeps == 13
+
+
+def _pushing_the_ball(world, ticks):
+    """Robot 0 drives into the ball and kicks it as soon as it sees it; the others turn;
+    later the ball is thrown at a wall."""
+    for t in range(ticks):
+        world.set_duties(0, 0.6, -0.6, 0.05 * math.sin(0.1 * t))
+        world.set_dribbler(0, 1.0)
+        for i in range(1, world.n_robots):
+            world.set_duties(i, 0.5 * math.sin(0.07 * t + i), 0.5, -0.4)
+        if world.ball_sensor(0):
+            world.fire_kicker(0, 5)
+        if t == 120:
+            world.set_ball(1.0, 1.0, 7.0, 3.0)  # fast: its substeps are cut in pieces
+        yield t
+
+
+def _kick_off(world):
+    world.set_robot_pose(0, -0.3, 0.0, 0.0)
+    for i in range(1, world.n_robots):
+        world.set_robot_pose(i, 0.8, 0.5 * i - 0.75, 1.0)
+    world.set_ball(0.0, 0.0)
+
+
+def test_compiled_substeps_give_the_bits_of_pymunks_own_step():
+    """World.step runs its substeps in compiled code, calling chipmunk directly; with a
+    collision handler registered it keeps to pymunk's Python Space.step. Same bits."""
+    native, python = World(robots=3), World(robots=3)
+    contacts = []
+    python.space.on_collision(ROBOT_COLLISION, BALL_COLLISION,
+                              post_solve=lambda arbiter, space, data: contacts.append(1))
+    for w in (native, python):
+        _kick_off(w)
+        w.step(1)  # pymunk's own first step: it checks the new bodies' masses
+    for _ in zip(_pushing_the_ball(native, 200), _pushing_the_ball(python, 200), strict=True):
+        assert native._native.quiet() and not python._native.quiet()
+        native.step(3)
+        python.step(3)
+        native.step(1)
+        python.step(1)
+        assert np.array_equal(native._bodies, python._bodies)
+        assert np.array_equal(native._encoders, python._encoders)
+        assert np.array_equal(native._wheel_s, python._wheel_s)
+    assert contacts and native.kicks and native.kicks == python.kicks
+
+
+def test_a_post_step_callback_still_runs_after_the_step():
+    world = World(robots=1)
+    world.step(1)
+    seen = []
+    world.space.add_post_step_callback(lambda space, key: seen.append(world.time_ms), "probe")
+    world.step(2)
+    assert seen == [2]  # once, after that step's first substep (World.time_ms moves after)
+    world.step(2)
+    assert seen == [2] and world._native.quiet()
+
+
+def test_the_sensors_use_the_kernels_mouth_arithmetic():
+    """World.ball_sensor works in plain floats; drivetrain.mouth_coordinates (the kernel's)
+    gives the very same bits."""
+    world = World(robots=1)
+    rng = np.random.default_rng(3)
+    rp, radius = world.robot_params[0], world.params.ball.radius
+    for _ in range(300):
+        x, y, theta = rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-20, 20)
+        world.set_robot_pose(0, x, y, theta)
+        bx, by = x + rng.normal(0, 0.15), y + rng.normal(0, 0.15)
+        world.set_ball(bx, by)
+        expected = drivetrain.mouth_coordinates(*world._pose_raw(0), *world.ball_state()[:2],
+                                                rp.front_offset, radius)
+        assert world._mouth(0) == expected

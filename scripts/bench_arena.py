@@ -1,0 +1,116 @@
+"""Benchmark the robots in the loop: four U-bots with firmware, radios and lab vision.
+
+Times ``Arena(robots=4, vision="lab")`` with all four team-server clients busy: each
+gets a new target every 100 ms (robots driving round circles through the centre spot),
+dribblers on, and a kick-on-ball armed now and then. Prints, from one run, microseconds
+per 20 ms tick and the real-time factor of the arena, of the plant alone
+(``scripts.bench_physics``: wheel kernel, bulk I/O, pymunk) and of bare ``Space.step``,
+and the arena's ratio to both. The goal for the arena is at least 100× real time on one core.
+
+    python -m scripts.bench_arena [--ticks 2500] [--repeats 5] [--json out/bench_arena.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+
+from scripts.bench_physics import KICKOFF, _duty_table, bench_bare, bench_plant
+from ubot_env.arena import Arena
+
+TARGET_EVERY_TICKS = 5  # a strategy decision every 100 ms
+KICK_EVERY_TICKS = 100  # each robot arms a kick-on-ball every 2 s, robots staggered
+GOAL_RTF = 100
+
+Target = tuple[float, float, float]
+
+
+def target_table(ticks: int) -> list[list[Target]]:
+    """One target per robot per decision. Robot ``i`` rounds a circle through the centre
+    spot from its own quarter of the field at 0.5 rad/s (0.29 m/s), facing the way it goes,
+    a quarter turn behind the one before: they crowd the ball, push it, now and then
+    catch and kick it, and bump into each other."""
+    cx, cy, w = 0.5, 0.3, 0.5  # m, m, rad/s
+    radius, turn_s = math.hypot(cx, cy), 2 * math.pi / w
+    rows = []
+    for k in range(ticks // TARGET_EVERY_TICKS + 1):
+        t = k * TARGET_EVERY_TICKS * 0.02
+        row = []
+        for i, (x0, y0, _) in enumerate(KICKOFF):
+            ox, oy = math.copysign(cx, x0), math.copysign(cy, y0)
+            # At the centre spot 1 s + (i + 1/2) quarter turns in.
+            a = w * (t - 1.0 - (i + 0.5) * turn_s / 4) + math.atan2(-oy, -ox)
+            row.append((ox + radius * math.cos(a), oy + radius * math.sin(a),
+                        math.remainder(a + math.pi / 2, 2 * math.pi)))
+        rows.append(row)
+    return rows
+
+
+def fresh_arena() -> Arena:
+    arena = Arena(robots=4, vision="lab")
+    arena.reset(seed=0, poses=KICKOFF, ball=(0.0, 0.0))
+    for client in arena.clients:
+        client.set_ball(dribbler=9)
+    return arena
+
+
+def bench_arena(ticks: int, targets: list[list[Target]]) -> float:
+    """Seconds for ``ticks`` 20 ms ticks of the arena driven by the target table."""
+    arena = fresh_arena()
+    clients, step = arena.clients, arena.step
+    substeps = arena.world.substeps_per_tick
+    start = time.perf_counter()
+    for t in range(ticks):
+        if t % TARGET_EVERY_TICKS == 0:
+            row = targets[t // TARGET_EVERY_TICKS]
+            for client, target in zip(clients, row, strict=True):
+                client.set_target(*target)
+        if t % KICK_EVERY_TICKS == 0:
+            clients[t // KICK_EVERY_TICKS % len(clients)].set_ball(kick="on_ball", kick_force=5)
+        step(substeps)
+    return time.perf_counter() - start
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--ticks", type=int, default=2500, help="20 ms ticks per repeat")
+    parser.add_argument("--repeats", type=int, default=5, help="best of this many repeats")
+    parser.add_argument("--json", type=Path, help="also write the figures here")
+    args = parser.parse_args(argv)
+
+    targets = target_table(args.ticks)
+    duties = _duty_table(args.ticks)
+    bench_arena(50, targets)  # compile and warm up
+    bench_plant(50, duties)
+    tick_s = fresh_arena().world.params.timing.tick_ms / 1000.0
+    rows = {}
+    for name, fn in (("bare pymunk", lambda: bench_bare(args.ticks)),
+                     ("plant", lambda: bench_plant(args.ticks, duties)),
+                     ("arena", lambda: bench_arena(args.ticks, targets))):
+        best = min(fn() for _ in range(args.repeats))
+        us = best / args.ticks * 1e6
+        rows[name] = {"us_per_tick": us, "real_time_factor": tick_s / (us * 1e-6)}
+    bare, plant = rows["bare pymunk"]["us_per_tick"], rows["plant"]["us_per_tick"]
+    for row in rows.values():
+        row["ratio_to_bare"] = row["us_per_tick"] / bare
+        row["ratio_to_plant"] = row["us_per_tick"] / plant
+
+    print(f"4 U-bots in the loop, lab vision, {args.ticks} ticks of 20 ms, "
+          f"best of {args.repeats}, one core")
+    print(f"{'':<12} {'µs/tick':>9} {'× real time':>12} {'× bare':>8} {'× plant':>8}")
+    for name, row in rows.items():
+        print(f"{name:<12} {row['us_per_tick']:9.1f} {row['real_time_factor']:12.0f} "
+              f"{row['ratio_to_bare']:8.2f} {row['ratio_to_plant']:8.2f}")
+    goal = rows["arena"]["real_time_factor"] >= GOAL_RTF
+    print(f"goal: arena ≥ {GOAL_RTF}× real time — {'met' if goal else 'NOT met'}")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(rows, indent=2))
+    return rows
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,25 @@
+"""integer_draws: numpy's own integers, draw for draw, from the same generator state."""
+
+import numpy as np
+import pytest
+
+from ubot_env.random_draws import integer_draws
+
+
+@pytest.mark.parametrize("kind", [np.random.PCG64, np.random.MT19937, np.random.Philox])
+def test_the_same_integers_as_generator_integers(kind):
+    ours, theirs = np.random.Generator(kind(7)), np.random.Generator(kind(7))
+    draw = integer_draws(ours)
+    rng = np.random.default_rng(1)  # picks the ranges and the other draws in between
+    for k in range(5000):
+        # Small ranges, the links' and vision's (jitter + 1), n = 1 (no draw), and large
+        # ones: where rejection bites, the largest 32-bit range, and 64-bit ones.
+        n = int(rng.choice([1, 2, 5, 8, 491, 10_001, 3_000_000_000, 2**32 - 1, 2**32, 2**40]))
+        assert draw(n) == int(theirs.integers(0, n)), (k, n)
+        if k % 5 == 0:  # other draws from the same generator keep it in step
+            assert ours.random() == theirs.random()
+            assert np.array_equal(ours.standard_normal(3), theirs.standard_normal(3))
+    # Both left in the same state, the 32-bit half some bit generators hold back included.
+    for _ in range(9):
+        assert int(ours.integers(0, 1000)) == int(theirs.integers(0, 1000))
+    assert np.array_equal(ours.bit_generator.random_raw(9), theirs.bit_generator.random_raw(9))
