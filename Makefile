@@ -43,6 +43,7 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(PY) -m scripts.bench_physics
 	$(PY) -m scripts.bench_firmware
+	$(PY) -m scripts.bench_arena
 	$(PY) -m scripts.bench_env
 
 clean:
