@@ -126,8 +126,13 @@ class Arena:
     # --- episode ---------------------------------------------------------------------------
     def reset(self, seed: int | None = None, poses: Sequence[Pose] | None = None,
               ball: tuple[float, float] = (0.0, 0.0),
-              rng: np.random.Generator | None = None) -> None:
-        """Place robots and ball, boot fresh firmware at staggered times, clear radios."""
+              rng: np.random.Generator | None = None,
+              boot_offsets_ms: Sequence[int] | None = None) -> None:
+        """Place robots and ball, boot fresh firmware at staggered times, clear radios.
+
+        ``boot_offsets_ms`` fixes when each robot powers up after ``now`` (whole ticks,
+        within one period) instead of drawing it: tests that swap robots use it.
+        """
         self.rng = rng if rng is not None else np.random.default_rng(seed)
         world = self.world
         if poses is not None:
@@ -144,8 +149,20 @@ class Arena:
         self.vision.reset(now, self.rng)
         self.latest_frame = None
         # Robots power up at different moments, so their periods are not in lockstep.
-        self.boot_ms = [now + fc.timing.tick_ms * int(self.rng.integers(0, fc.timing.period_ticks))
-                        for fc in self.firmware_configs]
+        if boot_offsets_ms is None:
+            self.boot_ms = [now + fc.timing.tick_ms
+                            * int(self.rng.integers(0, fc.timing.period_ticks))
+                            for fc in self.firmware_configs]
+        else:
+            if len(boot_offsets_ms) != self.n_robots:
+                raise ValueError(f"reset: need {self.n_robots} boot offsets, got "
+                                 f"{len(boot_offsets_ms)}")
+            for offset, fc in zip(boot_offsets_ms, self.firmware_configs, strict=True):
+                t = fc.timing
+                if offset % t.tick_ms or not 0 <= offset < t.tick_ms * t.period_ticks:
+                    raise ValueError(f"reset: boot offsets must be whole {t.tick_ms} ms ticks "
+                                     f"within one period (got {offset!r})")
+            self.boot_ms = [now + int(offset) for offset in boot_offsets_ms]
         self.hals = [SimHal(world, i, self.links[i], self.boot_ms[i])
                      for i in range(self.n_robots)]
         self.firmwares = []

@@ -110,7 +110,8 @@ class UbotSoccer2v2(ParallelEnv):
     for a kick-off reboot knowing their pose; vision restarts. ``reset`` runs
     ``warmup_ticks`` (100 ms) so every robot has reported its status before the
     first observation. ``reset(options={"poses": [4 world poses], "ball": (x, y)
-    or (x, y, vx, vy)})`` starts from a given placement instead.
+    or (x, y, vx, vy), "boot_offsets_ms": [4 ints]})`` starts from a given
+    placement (and robot power-up phases) instead.
 
     ## Episode end
     ``terminated`` when the match ends by rule: a goal, if
@@ -246,7 +247,8 @@ class UbotSoccer2v2(ParallelEnv):
         if len(ball) not in (2, 4):
             raise ValueError(f"reset options 'ball' must be (x, y) or (x, y, vx, vy) (got {ball})")
         self.arena = self._new_arena()
-        self.arena.reset(poses=poses, ball=ball[:2], rng=rng)
+        self.arena.reset(poses=poses, ball=ball[:2], rng=rng,
+                         boot_offsets_ms=options.get("boot_offsets_ms"))
         if len(ball) == 4:
             self.arena.world.set_ball(*ball)
         self._restart_team_servers()

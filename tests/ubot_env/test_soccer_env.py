@@ -343,3 +343,44 @@ def test_docstring_documents_every_observation_entry() -> None:
     from ubot_env.observation import OBSERVATION_FIELDS
 
     assert all(f"`{f.name}`" in UbotSoccer2v2.__doc__ for f in OBSERVATION_FIELDS)
+
+
+# --- mirror symmetry ------------------------------------------------------------------------
+def _turned(pose):
+    x, y, theta = pose
+    return (-x, -y, math.remainder(theta + math.pi, 2 * math.pi))
+
+
+def test_swapping_teams_and_turning_the_field_gives_the_same_trajectories_in_team_frame(
+        ) -> None:
+    """Blue playing policy P from placement S sees exactly what yellow sees playing P from
+    S turned by π with the colours swapped (noise-free vision and radio, so that the only
+    randomness left, the robots' power-up phases, can be swapped too)."""
+    from ubot_env.link import LinkParams
+
+    def episode(poses, ball, boots, plays):
+        e = UbotSoccer2v2(rules=MatchRules(duration_s=3.0), vision="ideal",
+                          link=LinkParams(jitter_ms=0))
+        obs, _ = e.reset(seed=0, options={"poses": poses, "ball": ball,
+                                          "boot_offsets_ms": boots})
+        seen = [obs]
+        rng = np.random.default_rng(1)
+        while e.agents:
+            script = [rng.uniform(-0.6, 0.6, 6) for _ in range(4)]  # one per role
+            obs, *_ = e.step({agent: script[role] for agent, role in plays.items()})
+            seen.append(obs)
+        return seen
+
+    poses = [(-1.0, 0.4, 0.3), (-2.0, -0.6, 0.0), (1.2, -0.2, 2.5), (0.5, 1.0, -2.0)]
+    ball = (-0.3, 0.25, 0.8, -0.4)
+    boots = [0, 6, 12, 18]
+    a = episode(poses, ball, boots, {"blue_0": 0, "blue_1": 1, "yellow_0": 2, "yellow_1": 3})
+    swapped = [_turned(poses[2]), _turned(poses[3]), _turned(poses[0]), _turned(poses[1])]
+    b = episode(swapped, (0.3, -0.25, -0.8, 0.4), [12, 18, 0, 6],
+                {"yellow_0": 0, "yellow_1": 1, "blue_0": 2, "blue_1": 3})
+    assert len(a) == len(b) == 31
+    for step, (oa, ob) in enumerate(zip(a, b, strict=True)):
+        for mine, theirs in (("blue_0", "yellow_0"), ("blue_1", "yellow_1"),
+                             ("yellow_0", "blue_0"), ("yellow_1", "blue_1")):
+            np.testing.assert_allclose(ob[theirs], oa[mine], atol=1e-5,
+                                       err_msg=f"step {step}: {theirs} in B vs {mine} in A")
