@@ -16,7 +16,7 @@ import numpy as np
 
 from ubot_env.match import TEAMS
 from ubot_env.observation import ActionCodec
-from ubot_env.params import FieldParams
+from ubot_env.params import BallParams, FieldParams, RobotParams
 from ubot_env.soccer import UbotSoccer2v2
 
 Observations = dict[str, np.ndarray]
@@ -32,13 +32,19 @@ class TeamSpec:
     codec: ActionCodec  # how actions are read (absolute or relative targets)
     field: FieldParams
     decision_s: float  # s between decisions
+    robots: tuple[RobotParams, RobotParams] = (RobotParams(), RobotParams())  # its own two
+    ball: BallParams = BallParams()
 
     @classmethod
     def of(cls, env: UbotSoccer2v2, team: str) -> TeamSpec:
         if team not in TEAMS:
             raise ValueError(f"team must be one of {TEAMS} (got {team!r})")
+        world = env.arena.world
+        first = TEAMS.index(team) * 2
         return cls(team, (f"{team}_0", f"{team}_1"), env.codec, env.field,
-                   env.decision_ms / 1000.0)
+                   env.decision_ms / 1000.0,
+                   (world.robot_params[first], world.robot_params[first + 1]),
+                   world.params.ball)
 
 
 @runtime_checkable

@@ -82,6 +82,8 @@ OBSERVATION_FIELDS: tuple[ObsField, ...] = tuple(
         ObsField("goals_for", "goals", "goals", "this team's score"),
         ObsField("goals_against", "goals", "goals", "the other team's score"),
         ObsField("time_left", "1", "fraction", "match time left, as a fraction of the match"),
+        ObsField("since_restart", "s", "age",
+                 "since the referee's last kick-off or ball placement (its referee box)"),
     ]
 )
 OBS_INDEX = {f.name: i for i, f in enumerate(OBSERVATION_FIELDS)}
@@ -209,7 +211,7 @@ class ObservationBuilder:
 
     def build(self, sign: float, me: int, mate: int, opponents: tuple[int, int],
               snapshot: tuple[np.ndarray, np.ndarray], goals: tuple[int, int],
-              time_left: float) -> np.ndarray:
+              time_left: float, since_restart: float = AGE_CAP) -> np.ndarray:
         """One agent's vector; ``sign`` is the team's (+1 blue, −1 yellow)."""
         status, vision = snapshot
         own = status[[me, mate]]
@@ -221,7 +223,7 @@ class ObservationBuilder:
             own.ravel(),
             (sign * ball[0], sign * ball[1], sign * ball[4], sign * ball[5], ball[6]),
             seen.ravel(),
-            (goals[0], goals[1], time_left),
+            (goals[0], goals[1], time_left, since_restart),
         ]).astype(np.float32)
         np.clip(obs, self.low, self.high, out=obs)
         return obs
@@ -251,6 +253,7 @@ class TeamObservation:
     goals_for: int
     goals_against: int
     time_left: float  # fraction of the match
+    since_restart: float = AGE_CAP  # s since the last kick-off or ball placement
 
 
 def decode_observation(obs: np.ndarray) -> TeamObservation:
@@ -278,7 +281,7 @@ def decode_observation(obs: np.ndarray) -> TeamObservation:
         me=status("self"), mate=status("mate"), ball=ball,
         vision=(seen("self"), seen("mate"), seen("opp0"), seen("opp1")),
         goals_for=int(round(o[ix["goals_for"]])), goals_against=int(round(o[ix["goals_against"]])),
-        time_left=float(o[ix["time_left"]]),
+        time_left=float(o[ix["time_left"]]), since_restart=float(o[ix["since_restart"]]),
     )
 
 

@@ -82,11 +82,12 @@ class UbotSoccer2v2(ParallelEnv):
     :meth:`encode_action` builds an action from SI values.
 
     ## Observation space
-    ``Box((48,), float32)`` per agent, built only from what a team server has:
+    ``Box((49,), float32)`` per agent, built only from what a team server has:
     its two robots' status packets, the shared vision frames (latest detection
     of every robot and of the ball, velocities fitted over the last 150 ms of
-    frames, each with its age), score and clock. Team frame. An object not yet
-    seen (or not since a kick-off) reads as zeros with age 5 s.
+    frames, each with its age), score, clock and the referee's last restart.
+    Team frame. An object not yet seen (or not since a kick-off) reads as zeros
+    with age 5 s.
 
     {observation_table}
 
@@ -107,11 +108,12 @@ class UbotSoccer2v2(ParallelEnv):
     the goal line between the posts, then kick-off by the team that conceded;
     a ball out is put back 0.15 m inside where it left, clear of robots; a ball
     stuck within 0.1 m for 10 s is dropped on the halfway line. Robots placed
-    for a kick-off reboot knowing their pose; vision restarts. ``reset`` runs
-    ``warmup_ticks`` (100 ms) so every robot has reported its status before the
-    first observation. ``reset(options={"poses": [4 world poses], "ball": (x, y)
-    or (x, y, vx, vy), "boot_offsets_ms": [4 ints]})`` starts from a given
-    placement (and robot power-up phases) instead.
+    for a kick-off reboot knowing their pose; vision restarts. ``reset`` and each
+    kick-off run ``warmup_ticks`` (100 ms, the match clock stopped) so every
+    robot has reported its status before play goes on.
+    ``reset(options={"poses": [4 world poses], "ball": (x, y) or (x, y, vx, vy),
+    "boot_offsets_ms": [4 ints]})`` starts from a given placement (and robot
+    power-up phases) instead.
 
     ## Episode end
     ``terminated`` when the match ends by rule: a goal, if
@@ -197,6 +199,7 @@ class UbotSoccer2v2(ParallelEnv):
         self.np_random: np.random.Generator | None = None
         self.np_random_seed: int | None = None
         self._match_ticks = 0
+        self._restart_ms = 0
         self._match_start_ms = 0
         self._saw_ball = [False] * 4
         self._status_seen = [None] * 4
@@ -255,6 +258,7 @@ class UbotSoccer2v2(ParallelEnv):
         self.arena.step(self.warmup_ticks * self._substeps_per_tick)
         self._match_start_ms = self.arena.time_ms
         self._match_ticks = 0
+        self._restart_ms = 0
         obs = self._observations()
         infos = {agent: {"reward_terms": dict.fromkeys(REWARD_TERMS, 0.0), "events": [event],
                          "score": (0, 0), "match_time_s": 0.0} for agent in AGENTS}
@@ -312,8 +316,11 @@ class UbotSoccer2v2(ParallelEnv):
                     self.arena.reset(poses=referee.formation(self.np_random), ball=(0.0, 0.0),
                                      rng=self.np_random)
                     self._restart_team_servers()
+                    # The clock stops while the robots reboot and report, as at reset.
+                    arena.step(self.warmup_ticks * self._substeps_per_tick)
                 else:
                     world.set_ball(*event.ball_to)
+                self._restart_ms = self._match_ticks * self.tick_ms
                 ball = world.ball_state()[:2]
                 poses = world.robot_poses()
                 acc.anchor(ball, poses)
@@ -403,13 +410,14 @@ class UbotSoccer2v2(ParallelEnv):
         snap = self._builder.snapshot(statuses, self.tracker, now)
         score = self.referee.score
         left = self.time_left
+        since = (self._match_ticks * self.tick_ms - self._restart_ms) / 1000.0
         out = {}
         for agent in self.agents:
             i = self._index[agent]
             team = self._team[i]
             goals = (score.of(team), score.of("yellow" if team == "blue" else "blue"))
             out[agent] = self._builder.build(self._sign[i], i, self._mate[i], self._opponents[i],
-                                             snap, goals, left)
+                                             snap, goals, left, since)
         return out
 
     @property

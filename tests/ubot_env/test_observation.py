@@ -33,7 +33,7 @@ def frame(k: int, capture_ms: int, robots, ball) -> VisionFrame:
 
 def test_layout_names_are_unique_and_the_table_lists_each_once() -> None:
     names = [f.name for f in OBSERVATION_FIELDS]
-    assert len(set(names)) == len(names) == OBS_SIZE == 48
+    assert len(set(names)) == len(names) == OBS_SIZE == 49
     table = observation_table(FIELD)
     assert all(f"`{name}`" in table for name in names)
     assert len(table.splitlines()) == OBS_SIZE + 2

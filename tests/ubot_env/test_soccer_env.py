@@ -158,7 +158,7 @@ def test_observation_is_in_the_team_frame() -> None:
 def test_a_goal_scores_rewards_and_restarts_from_a_kickoff() -> None:
     e = UbotSoccer2v2(rules=MatchRules(duration_s=10.0, formation_jitter=0.0))
     e.reset(seed=0, options={"ball": (-2.8, 0.1, -3.0, 0.0)})
-    _, rewards, term, trunc, infos = e.step({})
+    obs, rewards, term, trunc, infos = e.step({})
     assert e.score == (0, 1) and not any(term.values()) and not any(trunc.values())
     kinds = [ev.kind for ev in infos["blue_0"]["events"]]
     assert kinds == ["goal", "kickoff"]
@@ -168,6 +168,13 @@ def test_a_goal_scores_rewards_and_restarts_from_a_kickoff() -> None:
     # Blue conceded, so blue kicks off: its first robot stands behind the ball on the spot.
     assert e.state()[-7] == pytest.approx(0.0, abs=1e-3)  # ball x
     assert e.arena.world.robot_pose(0)[0] == pytest.approx(-0.25, abs=1e-3)
+    # The goal fell late in the step, yet every robot has reported from its new place, and
+    # the referee box says play has just restarted.
+    from ubot_env.observation import OBS_INDEX
+
+    for agent in AGENTS:
+        assert obs[agent][OBS_INDEX["self_status_age"]] < 0.1
+        assert obs[agent][OBS_INDEX["since_restart"]] < 0.1
 
 
 def test_goal_ends_the_episode_when_the_rules_say_so() -> None:

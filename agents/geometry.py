@@ -1,0 +1,57 @@
+"""Plane geometry for scripted agents: points are ``(x, y)`` tuples in metres, angles in
+radians (any frame; the baseline team uses its team frame)."""
+
+from __future__ import annotations
+
+import math
+
+Point = tuple[float, float]
+
+def add(a: Point, b: Point, scale: float = 1.0) -> Point:
+    return a[0] + scale * b[0], a[1] + scale * b[1]
+
+
+def sub(a: Point, b: Point) -> Point:
+    return a[0] - b[0], a[1] - b[1]
+
+
+def norm(a: Point) -> float:
+    return math.hypot(a[0], a[1])
+
+
+def unit(a: Point, fallback: Point = (1.0, 0.0)) -> Point:
+    n = norm(a)
+    return (a[0] / n, a[1] / n) if n > 1e-9 else fallback
+
+
+def angle_of(a: Point) -> float:
+    return math.atan2(a[1], a[0])
+
+
+def from_angle(theta: float) -> Point:
+    return math.cos(theta), math.sin(theta)
+
+
+def angle_diff(a: float, b: float) -> float:
+    """a − b wrapped to [−π, π]."""
+    return math.remainder(a - b, 2 * math.pi)
+
+
+def ball_frame(point: Point, ball: Point, direction: Point) -> tuple[float, float]:
+    """``point`` relative to ``ball`` as (along ``direction``, to its left), m."""
+    rel = sub(point, ball)
+    return (rel[0] * direction[0] + rel[1] * direction[1],
+            direction[0] * rel[1] - direction[1] * rel[0])
+
+
+def segment_distance(p: Point, a: Point, b: Point) -> float:
+    """Distance from point ``p`` to the segment ``a``–``b``."""
+    ab = sub(b, a)
+    length2 = ab[0] ** 2 + ab[1] ** 2
+    t = 0.0 if length2 < 1e-12 else ((p[0] - a[0]) * ab[0] + (p[1] - a[1]) * ab[1]) / length2
+    return norm(sub(p, add(a, ab, min(1.0, max(0.0, t)))))
+
+
+def line_clearance(a: Point, b: Point, obstacles: list[Point]) -> float:
+    """How near the nearest obstacle centre comes to the segment ``a``–``b`` (inf if none)."""
+    return min((segment_distance(o, a, b) for o in obstacles), default=math.inf)
