@@ -215,7 +215,9 @@ def _mm(kind: str, name: str, metres: float) -> int:
     if not isinstance(metres, int | float) or not math.isfinite(metres):
         raise PacketError(f"{kind} packet: {name} = {metres!r} is not a finite number", "type")
     mm = metres * 1000.0
-    mm = int(mm + 0.5) if mm >= 0.0 else -int(0.5 - mm)
+    # Out of range before rounding: a huge metres value would overflow to inf here.
+    if -MAX_MM - 1 < mm < MAX_MM + 1:
+        mm = int(mm + 0.5) if mm >= 0.0 else -int(0.5 - mm)
     if not -MAX_MM <= mm <= MAX_MM:
         raise PacketError(f"{kind} packet: {name} = {metres!r} m is outside +-9.999 m", "range")
     return mm
