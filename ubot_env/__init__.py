@@ -8,6 +8,7 @@ Importing the package registers the gymnasium ids ``UbotSoccerSingle-v0`` and
 import gymnasium
 
 for _id, _entry in (("UbotSoccerSingle-v0", "ubot_env.single_agent:UbotSoccerSingle"),
-                    ("UbotSoccerScore-v0", "ubot_env.single_agent:make_score_env")):
+                    ("UbotSoccerScore-v0", "ubot_env.single_agent:make_score_env"),
+                    ("UbotPidTuning-v0", "ubot_env.pid_tuning:UbotPidTuning")):
     if _id not in gymnasium.envs.registration.registry:
         gymnasium.register(_id, entry_point=_entry)

@@ -23,9 +23,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from controllers import FirmwareConfig
 from ubot_env.arena import Arena
 from ubot_env.config import override
 from ubot_env.params import RobotParams
+from ubot_env.tuning_session import LinkTuningSession
 from ubot_env.vision import VisionProfile, vision_profile
 
 REACH_RADIUS = 0.05  # m; the paper's "within 50 mm of the destination"
@@ -236,24 +238,22 @@ def top_speed_and_acceleration(vision: str | VisionProfile = "ssl",
 
 
 def step_response(loop: str, amplitude: float, duration: float,
-                  vision: str | VisionProfile = "ssl", seed: int = 0):
-    """A step test run over the link with the robot's online tuning protocol (Sec. 3.3).
+                  vision: str | VisionProfile = "ssl", seed: int = 0,
+                  firmware: FirmwareConfig | None = None):
+    """A step test run over the link with the robot's online tuning protocol (Sec. 3.3),
+    on a robot booted with ``firmware`` (default gains if None).
 
     Returns the ``controllers.tuning_client.StepResponse`` the robot streamed back:
     (t, set point, measurement, controller output) per 20 ms sample.
     """
-    arena = Arena(1, vision=vision)
+    arena = Arena(1, vision=vision, firmware=firmware)
     arena.reset(seed=seed, poses=[(-1.0, 0.0, 0.0)], ball=(0.0, 2.0))
     _hold(arena, (-1.0, 0.0, 0.0), 1000)
-    client = arena.clients[0]
-    client.clear_target()  # a commanded target would abort the test
-    client.send_raw(client.tuning.start_step_test(loop, amplitude, duration))
-    arena.run_ms(int(duration * 1000) + 500)
-    response = client.tuning.response
-    if response is None or not response.complete:
-        raise RuntimeError(f"step test on {loop} did not complete: "
-                           f"{client.tuning.rejections or 'no reply'}")
-    return response
+    session = LinkTuningSession.for_arena(arena)
+    try:
+        return session.step_test(loop, amplitude, duration)
+    finally:
+        session.close()
 
 
 def fusion_trace(vision: str | VisionProfile = "lab", seed: int = 0) -> MoveTrial:

@@ -1,0 +1,181 @@
+"""Search the U-bot's PID gains with Optuna over the ``UbotPidTuning`` env, beside classical
+baselines (SIMC and Ziegler–Nichols on step-response fits), and report all of them on the
+paper's Section 4 protocol.
+
+    python -m scripts.tune_pid                      # 200 trials, 2 workers, all six loops
+    python -m scripts.tune_pid --trials 400         # resume the same study, up to 400
+    python -m scripts.tune_pid --sampler cmaes --study cma
+    python -m scripts.tune_pid --storage postgresql://u:pw@host/db --no-report   # a worker
+
+Writes to --out (default out/tuning/): the study (study.db), the best gains as a file
+``FirmwareConfig.from_file`` loads (--gains-out), report.md / report.json, and plots.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import multiprocessing
+import time
+from pathlib import Path
+
+import optuna
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from controllers import FirmwareConfig
+from controllers.config import LOOP_NAMES
+from controllers.pid import PidGains
+from ubot_env import classical_tuning, tuning_report, tuning_search
+from ubot_env.tuning_search import SearchSetup
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--mode", choices=("wheel", "position", "all"), default="all")
+    parser.add_argument("--vision", default="lab", help="vision profile (lab, ssl, ideal)")
+    parser.add_argument("--trials", type=int, default=200, help="finished trials wanted in "
+                        "the study, all workers together (a resumed study counts its old ones)")
+    parser.add_argument("--workers", type=int, default=2, help="worker processes here")
+    parser.add_argument("--seeds", type=int, default=3, help="episodes per trial")
+    parser.add_argument("--randomise", action="store_true", help="randomised robot builds")
+    parser.add_argument("--sampler", choices=tuning_search.SAMPLERS, default="tpe")
+    parser.add_argument("--seed", type=int, default=0, help="the samplers' seed")
+    parser.add_argument("--out", type=Path, default=Path("out/tuning"))
+    parser.add_argument("--storage", help="Optuna storage URL (default: sqlite in --out)")
+    parser.add_argument("--study", help="study name (default: ubot-MODE-VISION)")
+    parser.add_argument("--gains-out", type=Path, help="best gains file "
+                        "(default: OUT/best_gains.json)")
+    parser.add_argument("--report-tries", type=int, default=20, help="Section 4 tries")
+    parser.add_argument("--report-seed", type=int, default=2015)
+    parser.add_argument("--validate", type=int, default=8, help="best trials scored again "
+                        "on fresh seeds; the best of them is the result")
+    parser.add_argument("--validation-seeds", type=int, default=6)
+    parser.add_argument("--no-report", action="store_true", help="search only (a worker)")
+    args = parser.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    storage = args.storage or f"sqlite:///{args.out / 'study.db'}"
+    name = args.study or f"ubot-{args.mode}-{args.vision}"
+    setup = SearchSetup(args.mode, args.vision, tuple(range(args.seeds)), args.randomise)
+    console = Console()
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    start = time.perf_counter()
+
+    study = tuning_search.open_study(storage, name, setup, args.sampler, args.seed)
+    setup = SearchSetup.from_attrs(study.user_attrs["setup"])
+    if "classical" not in study.user_attrs:
+        console.print("identifying the loops' plants over the link (step tests) ...")
+        study.set_user_attr("classical", _classical(setup))
+    classical = {rule: _gains(g) for rule, g in study.user_attrs["classical"].items()}
+    tuning_search.enqueue_baselines(study, setup, {"default": {}, **classical})
+    _search(console, study, storage, name, args)
+    search_s = time.perf_counter() - start
+    if args.no_report:
+        return
+
+    console.print(f"validating the {args.validate} best trials on "
+                  f"{args.validation_seeds} fresh seeds ...")
+    chosen, validation, candidates = tuning_search.validated_best(
+        study, setup, args.validate, range(1000, 1000 + args.validation_seeds))
+    best = tuning_search.trial_gains(chosen)
+    gains_out = args.gains_out or args.out / "best_gains.json"
+    gains_out.parent.mkdir(parents=True, exist_ok=True)
+    _write_gains(gains_out, best)
+    loaded = FirmwareConfig.from_file(gains_out)
+    configs = {"default": FirmwareConfig(),
+               **{f"classical ({rule.upper()})": FirmwareConfig().with_gains(**g)
+                  for rule, g in classical.items()},
+               "searched": loaded}
+    console.print(f"running the Section 4 protocol on {len(configs)} gain sets ...")
+    results = [tuning_report.section4_result(n, c, v, args.report_tries, args.report_seed)
+               for v in dict.fromkeys((setup.vision, "ssl")) for n, c in configs.items()]
+    env = setup.make_env()
+    env_costs = {n: tuning_search.evaluate(env, {loop: c.gains.of(loop) for loop in LOOP_NAMES},
+                                           setup.seeds)[0] for n, c in configs.items()}
+    table = tuning_report.markdown_table(results)
+    values = [t.value for t in study.trials if t.value is not None]
+    tuning_report.plot_search(values, args.out / "search.png",
+                              {n: env_costs[n] for n in configs if n != "searched"})
+    tuning_report.plot_step_comparison(configs, args.out / "step_responses_tuned.png",
+                                       setup.vision)
+    summary = (f"{tuning_search.finished(study)} finished trials in study {name!r} "
+               f"({args.sampler}, {setup.mode} mode, {setup.vision} vision, "
+               f"{len(setup.seeds)} episodes a trial); this run {search_s:.0f} s to here, "
+               f"{time.perf_counter() - start:.0f} s in all")
+    picked = (f"The result is trial {chosen.number} (search cost {chosen.value:.3f}), the best "
+              f"on {args.validation_seeds} fresh seeds ({validation:.3f}) of the "
+              f"{len(candidates)} best trials: " + ", ".join(
+                  f"#{n} {c:.3f}" for n, c in candidates.items()) + ".")
+    report = "\n\n".join([
+        f"# PID tuning report\n\n{summary}\n\n{picked}",
+        "## Section 4 (worst of the tries, true poses)\n\n" + table,
+        "## Env cost (mean over the search's seeds)\n\n" + "\n".join(
+            f"- {n}: {c:.3f}" for n, c in env_costs.items()),
+        "## Gains\n\n" + tuning_report.gains_table(configs),
+        f"Best gains: `{gains_out}` (`FirmwareConfig.from_file`).",
+    ])
+    (args.out / "report.md").write_text(report + "\n")
+    (args.out / "report.json").write_text(json.dumps({
+        "study": name, "setup": setup.to_attrs(), "trials": tuning_search.finished(study),
+        "chosen_trial": chosen.number, "validation": candidates,
+        "env_cost": env_costs,
+        "section4": [{"name": r.name, "vision": r.vision, "cost": r.cost, "terms": r.terms,
+                      "summary": dataclasses.asdict(r.summary),
+                      "meets_paper": r.summary.meets_paper} for r in results],
+        "gains": {n: c.to_dict()["gains"] for n, c in configs.items()},
+    }, indent=2))
+    print(table)
+    console.print(f"\n{summary}\nwrote {args.out}/report.md, report.json, search.png, "
+                  f"step_responses_tuned.png; best gains {gains_out}")
+
+
+def _classical(setup: SearchSetup) -> dict[str, dict]:
+    """SIMC and Ziegler–Nichols gains for the loops of the mode, identified on a fresh
+    robot over the link (inner loops first)."""
+    out = {}
+    for rule in classical_tuning.RULES:
+        env = setup.make_env()
+        env.reset(seed=0)
+        gains, _ = classical_tuning.classical_gains(env.session, rule, env.gain_space.loops)
+        out[rule] = {loop: dataclasses.asdict(g) for loop, g in gains.items()}
+    return out
+
+
+def _gains(plain: dict[str, dict]) -> dict[str, PidGains]:
+    return {loop: PidGains(**g) for loop, g in plain.items()}
+
+
+def _write_gains(path: Path, gains: dict[str, PidGains]) -> None:
+    """Only the gains: ``FirmwareConfig.from_file`` keeps every other default."""
+    full = FirmwareConfig().with_gains(**gains).to_dict()["gains"]
+    path.write_text(json.dumps({"gains": full}, indent=2) + "\n")
+
+
+def _search(console: Console, study, storage: str, name: str, args) -> None:
+    """Run the workers as processes sharing the study, with a progress bar here."""
+    context = multiprocessing.get_context("spawn")
+    workers = [context.Process(target=tuning_search.run_worker,
+                               args=(storage, name, args.trials, args.sampler,
+                                     args.seed + 1 + k)) for k in range(args.workers)]
+    for w in workers:
+        w.start()
+    columns = (TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+               TextColumn("best {task.fields[best]:.3f}"), TimeElapsedColumn())
+    with Progress(*columns, console=console) as progress:
+        task = progress.add_task(f"{args.workers} workers", total=args.trials,
+                                 best=tuning_search.best_value(study))
+        while any(w.is_alive() for w in workers):
+            time.sleep(1.0)
+            progress.update(task, completed=min(tuning_search.finished(study), args.trials),
+                            best=tuning_search.best_value(study))
+        progress.update(task, completed=min(tuning_search.finished(study), args.trials),
+                        best=tuning_search.best_value(study))
+    for w in workers:
+        w.join()
+        if w.exitcode:
+            raise SystemExit(f"a worker failed (exit code {w.exitcode})")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,182 @@
+"""Optuna search over ``UbotPidTuning``: the objective, the samplers, the shared study and
+its worker processes. Needs the ``tune`` extra (optuna; cmaes for CMA-ES).
+
+A study lives in an Optuna storage: SQLite by default, so a search resumes where it
+stopped and several worker processes on one machine share it; any Optuna storage URL
+(``postgresql://user:pw@host/db``) lets workers on many machines share one. The study
+keeps what it searches (mode, vision, seeds) in its user attributes, so every worker that
+joins it evaluates the same objective.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import optuna
+
+from controllers.config import Gains
+from controllers.pid import PidGains
+from ubot_env.pid_tuning import UbotPidTuning
+
+SAMPLERS = ("tpe", "cmaes")
+
+
+@dataclass(frozen=True)
+class SearchSetup:
+    """What a study searches; stored in the study so all its workers agree."""
+
+    mode: str = "all"
+    vision: str = "lab"
+    seeds: tuple[int, ...] = (0, 1, 2)  # episodes per trial: the same seeds for every trial
+    randomise: bool = False  # RobotVariation.randomise
+
+    def to_attrs(self) -> dict:
+        return {"mode": self.mode, "vision": self.vision, "seeds": list(self.seeds),
+                "randomise": self.randomise}
+
+    @classmethod
+    def from_attrs(cls, attrs: Mapping) -> SearchSetup:
+        return cls(attrs["mode"], attrs["vision"], tuple(attrs["seeds"]),
+                   bool(attrs.get("randomise", False)))
+
+    def make_env(self) -> UbotPidTuning:
+        from ubot_env.pid_tuning import RobotVariation
+        return UbotPidTuning(mode=self.mode, vision=self.vision,
+                             variation=RobotVariation(randomise=self.randomise))
+
+
+def evaluate(env: UbotPidTuning, gains: Mapping[str, PidGains],
+             seeds: Sequence[int]) -> tuple[float, dict]:
+    """Mean cost of ``gains`` over one episode per seed, and the mean of each cost term."""
+    costs, terms, meets = [], {}, []
+    for seed in seeds:
+        env.reset(seed=int(seed))
+        _, cost, info = env.run_experiment(gains)
+        costs.append(cost)
+        for k, v in info.get("terms", {}).items():
+            terms[k] = terms.get(k, 0.0) + v / len(seeds)
+        meets.append(bool(info.get("meets_paper", True)))
+    return float(np.mean(costs)), {"terms": terms, "meets_paper": all(meets),
+                                   "worst": float(np.max(costs))}
+
+
+def objective(env: UbotPidTuning, seeds: Sequence[int]):
+    """The Optuna objective: suggest each gain of the env's mode in its range (log where
+    the env's action is log-scaled), evaluate the gains on ``seeds``."""
+    space = env.gain_space
+
+    def run(trial: optuna.Trial) -> float:
+        values = {name: trial.suggest_float(name, r.low, r.high, log=r.log)
+                  for name, r in space.parameters}
+        gains = space.gains(values)
+        cost, info = evaluate(env, gains, seeds)
+        trial.set_user_attr("gains", {loop: dataclasses.asdict(g) for loop, g in gains.items()})
+        trial.set_user_attr("terms", info["terms"])
+        trial.set_user_attr("meets_paper", info["meets_paper"])
+        return cost
+
+    return run
+
+
+def make_sampler(name: str, seed: int, start: Mapping[str, float] | None = None):
+    """TPE (default; multivariate, constant liar so parallel workers spread out) or CMA-ES
+    (started from ``start``, the default gains, if given)."""
+    if name == "tpe":
+        return optuna.samplers.TPESampler(seed=seed, multivariate=True, constant_liar=True,
+                                          n_startup_trials=16)
+    if name == "cmaes":
+        return optuna.samplers.CmaEsSampler(x0=dict(start) if start else None, sigma0=None,
+                                            seed=seed, n_startup_trials=0,
+                                            warn_independent_sampling=False)
+    raise ValueError(f"sampler must be one of {SAMPLERS}, got {name!r}")
+
+
+def storage_for(url: str) -> optuna.storages.BaseStorage:
+    """An RDB storage for ``url``; SQLite waits for a busy database instead of failing,
+    since several workers write to it."""
+    kwargs = {"connect_args": {"timeout": 60}} if url.startswith("sqlite") else {}
+    return optuna.storages.RDBStorage(url, engine_kwargs=kwargs)
+
+
+def open_study(url: str, name: str, setup: SearchSetup, sampler: str = "tpe",
+               seed: int = 0) -> optuna.Study:
+    """Create the study or join it. A new study records ``setup``; joining one that
+    recorded another setup raises, naming the difference."""
+    env = setup.make_env()
+    study = optuna.create_study(
+        storage=storage_for(url), study_name=name, direction="minimize", load_if_exists=True,
+        sampler=make_sampler(sampler, seed, env.gain_space.values_of(Gains())))
+    attrs = study.user_attrs.get("setup")
+    if attrs is None:
+        study.set_user_attr("setup", setup.to_attrs())
+    elif SearchSetup.from_attrs(attrs) != setup:
+        raise ValueError(f"study {name!r} searches {attrs}, not {setup.to_attrs()}: "
+                         "use its settings, or another --study name")
+    return study
+
+
+def enqueue_baselines(study: optuna.Study, setup: SearchSetup,
+                      baselines: Mapping[str, Mapping[str, PidGains]]) -> None:
+    """Queue the baselines as the study's first trials (only in an empty study), each
+    projected into the search ranges: the search starts from what it must beat."""
+    if study.trials:
+        return
+    space = setup.make_env().gain_space
+    for name, gains in baselines.items():
+        full = dataclasses.replace(Gains(), **dict(gains))
+        values = space.values_of(full)
+        clipped = {k: min(max(v, r.low), r.high)
+                   for (k, r), v in zip(space.parameters, values.values(), strict=True)}
+        study.enqueue_trial(clipped, user_attrs={"baseline": name})
+
+
+def run_worker(url: str, name: str, trials: int, sampler: str, seed: int) -> None:
+    """One worker process: join the study and run trials until it holds ``trials``
+    finished ones (all workers together)."""
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.load_study(study_name=name, storage=storage_for(url))
+    setup = SearchSetup.from_attrs(study.user_attrs["setup"])
+    env = setup.make_env()
+    study.sampler = make_sampler(sampler, seed, env.gain_space.values_of(Gains()))
+    done = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.FAIL)
+    if len(study.get_trials(deepcopy=False, states=done)) >= trials:
+        return
+    study.optimize(objective(env, setup.seeds), n_trials=None,
+                   callbacks=[optuna.study.MaxTrialsCallback(trials, states=done)],
+                   catch=(RuntimeError,))
+
+
+def trial_gains(trial: optuna.trial.FrozenTrial) -> dict[str, PidGains]:
+    """A trial's gains, exactly as the env sent them."""
+    return {loop: PidGains(**g) for loop, g in trial.user_attrs["gains"].items()}
+
+
+def validated_best(study: optuna.Study, setup: SearchSetup, candidates: int,
+                   seeds: Sequence[int]) -> tuple[optuna.trial.FrozenTrial, float, dict]:
+    """The best of the study's ``candidates`` best trials on fresh ``seeds``.
+
+    The best search value is biased low: among hundreds of noisy evaluations the winner is
+    partly the luckiest. Scoring a few of the best again on seeds no trial saw picks on
+    merit. Returns the trial, its validation cost and every candidate's (by trial number).
+    """
+    done = sorted((t for t in study.trials if t.value is not None and "gains" in t.user_attrs),
+                  key=lambda t: t.value)[:max(1, candidates)]
+    env = setup.make_env()
+    costs = {t.number: evaluate(env, trial_gains(t), seeds)[0] for t in done}
+    best = min(done, key=lambda t: costs[t.number])
+    return best, costs[best.number], costs
+
+
+def finished(study: optuna.Study) -> int:
+    return len(study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,)))
+
+
+def best_value(study: optuna.Study) -> float:
+    try:
+        return float(study.best_value)
+    except ValueError:
+        return math.nan
