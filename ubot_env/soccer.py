@@ -6,7 +6,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import numbers
+import reprlib
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import gymnasium
@@ -70,9 +72,13 @@ class UbotSoccer2v2(ParallelEnv):
     {action_table}
 
     A decision lasts ``decision_ticks`` 20 ms ticks (default 5: 10 decisions/s;
-    commands still go out at 60/s, each with fresh vision). Values outside
-    [−1, 1] are clipped; a NaN, ±inf, a wrong shape or an unknown agent raises
-    ``ValueError`` naming the agent. An agent left out of the actions dict keeps
+    commands still go out at 60/s, each with fresh vision). Any real numbers are
+    taken (float, int or bool, array or sequence; read as float64); finite values
+    outside [−1, 1] are clipped, however large. A NaN or ±inf (``ValueError``
+    naming the agent and the field), a wrong shape (nested lists, 0-d arrays),
+    complex, text, dates, ``None`` or other objects, or an unknown agent raise
+    ``ValueError`` naming the agent; a rejected ``step`` applies no agent's action
+    and leaves the world as it was. An agent left out of the actions dict keeps
     its last target (a robot with no command holds its pose, as in the paper).
     ``relative_targets=True`` reads x, y, θ as offsets (±``relative_reach`` m,
     ±π) from the robot's own pose in its last status packet. Kick semantics:
@@ -169,6 +175,12 @@ class UbotSoccer2v2(ParallelEnv):
         self.pixels_per_metre = pixels_per_metre
         self._arena_args = dict(robots=robots, world=world, vision=vision, link=link,
                                 firmware=firmware, command_rate=command_rate, known_start=True)
+        # Observers, never consulted by the env itself: each new ``Arena`` (one per reset,
+        # before anything in it has run) goes to ``arena_listeners`` (a recorder wraps its
+        # link ends there), and every 20 ms tick of ``step``, before the referee looks, calls
+        # each of ``tick_listeners`` with the env (a soak's per-tick checks).
+        self.arena_listeners: list[Callable[[Arena], None]] = []
+        self.tick_listeners: list[Callable[[UbotSoccer2v2], None]] = []
         self.tracker = VisionTracker(4)
         self.arena = self._new_arena()
         world_ = self.arena.world
@@ -233,6 +245,8 @@ class UbotSoccer2v2(ParallelEnv):
         # clock would otherwise carry one episode into the next, and a seed must replay.
         arena = Arena(**self._arena_args)
         arena.frame_listeners.append(self.tracker.on_frame)
+        for listener in self.arena_listeners:
+            listener(arena)
         return arena
 
     def reset(self, seed: int | None = None, options: dict | None = None
@@ -240,7 +254,7 @@ class UbotSoccer2v2(ParallelEnv):
         if seed is not None or self.np_random is None:
             self.np_random, self.np_random_seed = seeding.np_random(seed)
         rng = self.np_random
-        self.agents = list(AGENTS)
+        self.agents = []  # until this reset has succeeded: a failed one leaves no episode
         event = self.referee.start(rng)
         options = options or {}
         poses = options.get("poses")
@@ -259,6 +273,7 @@ class UbotSoccer2v2(ParallelEnv):
         self._match_start_ms = self.arena.time_ms
         self._match_ticks = 0
         self._restart_ms = 0
+        self.agents = list(AGENTS)
         obs = self._observations()
         infos = {agent: {"reward_terms": dict.fromkeys(REWARD_TERMS, 0.0), "events": [event],
                          "score": (0, 0), "match_time_s": 0.0} for agent in AGENTS}
@@ -283,6 +298,7 @@ class UbotSoccer2v2(ParallelEnv):
 
         arena, world, referee, acc = self.arena, self.arena.world, self.referee, self._rewards
         clients = arena.clients
+        tick_listeners = self.tick_listeners
         tick_s = self.tick_ms / 1000.0
         events: list[MatchEvent] = []
         terminated = truncated = False
@@ -293,6 +309,8 @@ class UbotSoccer2v2(ParallelEnv):
         for _ in range(self.decision_ticks):
             arena.step(self._substeps_per_tick)
             self._match_ticks += 1
+            for listener in tick_listeners:
+                listener(self)
             for i in range(4):
                 possession[i] = world.ball_sensor(i)
                 status = clients[i].status
@@ -351,10 +369,21 @@ class UbotSoccer2v2(ParallelEnv):
         if agent not in self.agents:
             raise ValueError(f"{agent}: not a live agent this step")
         try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
+            a = np.asarray(action)
+            if a.dtype.kind == "O":  # e.g. Python ints beyond int64 among floats
+                items = a.ravel().tolist()
+                if all(isinstance(v, numbers.Real | np.bool_) for v in items):
+                    a = np.array([float(v) for v in items]).reshape(a.shape)
+        except (TypeError, ValueError, OverflowError) as exc:
             raise ValueError(f"{agent}: action must be {ACTION_SIZE} numbers "
-                             f"(got {action!r})") from exc
+                             f"(got {_brief(action)})") from exc
+        # Real numbers only: bool and integers count as numbers; complex (numpy would drop
+        # the imaginary part), text (numpy would parse it), dates and objects do not.
+        if a.dtype.kind not in "biuf":
+            raise ValueError(f"{agent}: action must be {ACTION_SIZE} numbers (float, int or "
+                             f"bool; got dtype {a.dtype}: {_brief(action)})")
+        with np.errstate(over="ignore"):  # a long double beyond float64 becomes inf: rejected
+            a = a.astype(np.float64)
         if a.shape != (ACTION_SIZE,):
             raise ValueError(f"{agent}: action must have shape ({ACTION_SIZE},) "
                              f"(got shape {a.shape})")
@@ -493,6 +522,11 @@ class UbotSoccer2v2(ParallelEnv):
         if self._viewer is not None:
             self._viewer.close()
             self._viewer = None
+
+
+def _brief(value: Any) -> str:
+    """A repr short enough for an error message, whatever a caller passed."""
+    return reprlib.repr(value)
 
 
 def _format_doc() -> None:
