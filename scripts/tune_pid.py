@@ -69,6 +69,7 @@ def main(argv: list[str] | None = None) -> None:
         study.set_user_attr("classical", _classical(setup))
     classical = {rule: _gains(g) for rule, g in study.user_attrs["classical"].items()}
     tuning_search.enqueue_baselines(study, setup, {"default": {}, **classical})
+    tuning_search.run_waiting(study, setup)
     _search(console, study, storage, name, args)
     search_s = time.perf_counter() - start
     if args.no_report:

@@ -28,6 +28,7 @@ from ubot_env.pid_features import (
     TuningCost,
     step_features,
 )
+from ubot_env.section4 import move_directions
 from ubot_env.tuning_session import LinkTuningSession, TuningLinkError
 from ubot_env.vision import VisionProfile, vision_profile
 
@@ -121,31 +122,44 @@ class GainSpace:
 
 @dataclass(frozen=True)
 class MoveExperiment:
-    """The position-loop experiment: the paper's Section 4 moves, as step tests on x or y.
+    """The position-loop experiment: the paper's Section 4 moves, as its test ran them.
 
-    Long moves run along the field's length (±x), alternating, so they fit it; short moves
-    go round a 0.5 m square (+x, +y, −x, −y). Before each move the robot turns to its
-    heading (a heading step test) and holds; during it the heading is kept.
+    Each move is an ordinary command packet to a goal ``distance`` away, centred on the
+    field, in a random direction drawn as ``ubot_env.section4.move_directions`` draws the
+    report's (short moves any way; long ones within 35° of the field's length, to and fro),
+    the robot facing 0, 45, 90 or 180° to the motion in turn and keeping that heading.
+    Before each move the robot turns on the spot (a heading step test, scored as a turn),
+    is driven to the start by command and holds ``settle`` s once vision sees it there,
+    as the report's robot holds at its start.
     """
 
     heading_offsets: tuple[float, ...] = (0.0, 45.0, 90.0, 180.0)  # deg to the motion; Sec. 4
-    repeats: int = 1  # tries of each distance at each heading
+    repeats: int = 2  # tries of each distance at each heading
     short_distance: float = 0.5  # m; Sec. 4
     long_distance: float = 4.0  # m; Sec. 4
-    settle: float = 1.5  # s to turn and hold before a move (section4.run_move's settle)
-    short_step: float = 2.5  # s, the step test's duration; the target stays after it
-    long_step: float = 5.0  # s; the longest step test the firmware takes (Link.max_step_ms)
+    settle: float = 1.5  # s held at the start (section4.run_move's settle)
+    turn: float = 1.5  # s, the turn's heading step test (a 180° turn takes about 1 s)
     short_timeout: float = 4.0  # s; ours, more than twice the paper's 1.7 s
     long_timeout: float = 8.0  # s; ours, almost twice the paper's 4.2 s
     wait: float = 1.0  # s; the paper's extra second of waiting
-    start: tuple[float, float, float] = (-2.0, 0.0, 0.0)  # m, m, rad; the 4 m moves fit
+    start: tuple[float, float, float] = (-2.0, 0.0, 0.0)  # m, m, rad; the robot boots here
 
     def __post_init__(self) -> None:
         require(self, "heading_offsets", len(self.heading_offsets) > 0, "must not be empty")
         require_int(self, "repeats", 1)
-        require_positive(self, "short_distance", "long_distance", "settle", "short_step",
-                         "long_step", "short_timeout", "long_timeout", "wait")
-        require(self, "long_step", self.long_step <= 5.0, "must be <= 5 s (Link.max_step_ms)")
+        require_positive(self, "short_distance", "long_distance", "settle", "turn",
+                         "short_timeout", "long_timeout", "wait")
+
+    def plan(self, rng: np.random.Generator) -> list[tuple[float, float, float]]:
+        """(distance m, direction rad, heading offset deg) of every move, in order."""
+        out = []
+        for distance in (self.short_distance, self.long_distance):
+            tries = self.repeats * len(self.heading_offsets)
+            directions = move_directions(distance, tries, rng)
+            out += [(distance, directions[k],
+                     self.heading_offsets[k % len(self.heading_offsets)])
+                    for k in range(tries)]
+        return out
 
 
 @dataclass(frozen=True)
@@ -205,7 +219,7 @@ class RobotVariation:
 
 
 MOVE_FEATURES = ("time", "heading_error", "heading_deviation", "overshoot",
-                 "error_after_wait", "saturation")
+                 "error_after_wait", "missed")
 OBSERVATION_HIGH = 100.0  # every feature is clipped to [0, 100]
 FAILED_COST = 1000.0  # an experiment the robot could not carry out
 # rad; turns smaller than this are left out of the turn features: their error is mostly
@@ -220,8 +234,8 @@ class UbotPidTuning(gymnasium.Env):
     One U-bot on the field runs its full firmware behind the simulated Bluetooth link and
     vision. An action is a gain set for the loops of the mode; a step is one tuning
     experiment, run only as a team server can: the gains go to the robot as tuning frames
-    (``S``, confirmed by its ``K`` reply), the experiment is step tests (``T``) and command
-    packets that place the robot, and everything measured comes back as the robot's
+    (``S``, confirmed by its ``K`` reply), the experiment is step tests (``T``) and the
+    Section 4 moves as ordinary command packets, and everything measured comes back as the robot's
     step-test samples (``P``), its status packets and the vision frames
     (``ubot_env.tuning_session``). The env never touches the firmware's objects, nor the
     simulator's true poses, so the same experiment can tune a real robot over serial.
@@ -256,11 +270,12 @@ class UbotPidTuning(gymnasium.Env):
     Step features: rise time (s), overshoot (1), settling time (s), steady-state error (1),
     saturation (1), IAE (s). Move features: time to within 50 mm (s), heading error there
     (rad), heading deviation on the way (rad), overshoot past the goal (m), distance to the
-    goal one wait later (m), saturation (1).
+    goal one wait later (m), missed (1: the fraction of tries not within 50 mm in time).
 
     Step features are fractions of the step (overshoot, steady-state error) or times;
     saturation is the fraction of samples with the loop's output at its limit (duty 1, the
-    speed or spin limit).
+    speed or spin limit). Moves are measured on vision frames, headings from the commanded
+    heading, as the paper measured them.
 
     ## Rewards
     Minus the experiment's cost (``ubot_env.pid_features.TuningCost``, docs/tuning.md): the
@@ -285,7 +300,9 @@ class UbotPidTuning(gymnasium.Env):
     ``link`` (``LinkParams``), ``experiments_per_episode``.
 
     ## Version history
-    - v0: first version.
+    - v0: first version (before its first release, the moves changed from step tests
+      along the field's axes to the Section 4 protocol's command packets in random
+      directions, 8 tries of each distance).
     """
 
     metadata = {"render_modes": []}
@@ -378,20 +395,18 @@ class UbotPidTuning(gymnasium.Env):
                 if "wheel" in blocks:  # the wheel steps spun the robot: back to the start
                     session.go_to(self._start, int(1000 * self.moves.settle))
                 outcomes, turns = self._moves(gains)
-                summary = MoveSummary.of(outcomes, self.moves.short_timeout,
-                                         self.moves.long_timeout,
-                                         (self.moves.short_distance + self.moves.long_distance)
-                                         / 2)
+                m = self.moves
+                long_from = (m.short_distance + m.long_distance) / 2
+                summary = MoveSummary.of(outcomes, m.short_timeout, m.long_timeout, long_from)
                 terms.update({f"section4.{k}": v
                               for k, v in self.cost.section4.terms(summary).items()})
                 worst_turn = StepFeatures.worst(turns)
                 terms.update({f"heading.{k}": self.cost.heading_weight * v
                               for k, v in self.cost.heading_step.terms(worst_turn).items()})
-                for distance in (self.moves.short_distance, self.moves.long_distance):
-                    features.append(_worst_moves([o for o in outcomes if o.distance == distance],
-                                                 self.moves.short_timeout if distance
-                                                 == self.moves.short_distance
-                                                 else self.moves.long_timeout))
+                features.append(_worst_moves([o for o in outcomes if o.distance < long_from],
+                                             m.short_timeout))
+                features.append(_worst_moves([o for o in outcomes if o.distance >= long_from],
+                                             m.long_timeout))
                 features.append(worst_turn.as_array())
                 info["summary"] = dataclasses.asdict(summary)
                 info["meets_paper"] = summary.meets_paper
@@ -424,28 +439,16 @@ class UbotPidTuning(gymnasium.Env):
         outcomes: list[MoveOutcome] = []
         turns: list[StepFeatures] = []
         th_limit = self._limit("th", gains)
-        long_sign, square = 1.0, 0
-        plan = []
-        for _ in range(m.repeats):
-            for offset in m.heading_offsets:
-                plan.append(("x", long_sign * m.long_distance, offset))
-                long_sign = -long_sign
-            for offset in m.heading_offsets:
-                axis, sign = (("x", 1.0), ("y", 1.0), ("x", -1.0), ("y", -1.0))[square % 4]
-                plan.append((axis, sign * m.short_distance, offset))
-                square += 1
-        for axis, amplitude, offset in plan:
-            direction = (0.0 if amplitude > 0 else math.pi) + (math.pi / 2 if axis == "y"
-                                                                else 0.0)
+        for distance, direction, offset in m.plan(self.np_random):
             heading = math.remainder(direction + math.radians(offset), 2 * math.pi)
-            turn = session.turn_to(heading, m.settle)
+            cx, cy = math.cos(direction) * distance / 2, math.sin(direction) * distance / 2
+            turn = session.turn_to(heading, m.turn)
             if turn is not None and abs(turn.amplitude) >= MIN_FEATURE_TURN:
                 turns.append(step_features(*turn.columns(), th_limit))
-            short = abs(amplitude) < (m.short_distance + m.long_distance) / 2
-            record = session.move(axis, amplitude, heading,
-                                  m.short_step if short else m.long_step,
-                                  m.short_timeout if short else m.long_timeout, m.wait)
-            outcomes.append(record.outcome)
+            session.drive_to((-cx, -cy, heading), int(1000 * m.settle))
+            short = distance < (m.short_distance + m.long_distance) / 2
+            outcomes.append(session.move((cx, cy, heading),
+                                         m.short_timeout if short else m.long_timeout, m.wait))
         if not turns:  # every move began facing its way: nothing to say about turning
             turns.append(StepFeatures(0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
         return outcomes, turns
@@ -454,5 +457,6 @@ class UbotPidTuning(gymnasium.Env):
 def _worst_moves(outcomes: list[MoveOutcome], timeout: float) -> np.ndarray:
     return np.array([
         max(o.time if o.time is not None else timeout for o in outcomes),
-        *(max(getattr(o, name) for o in outcomes) for name in MOVE_FEATURES[1:]),
+        *(max(getattr(o, name) for o in outcomes) for name in MOVE_FEATURES[1:-1]),
+        float(np.mean([o.time is None for o in outcomes])),
     ])

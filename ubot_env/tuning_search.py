@@ -134,6 +134,14 @@ def enqueue_baselines(study: optuna.Study, setup: SearchSetup,
         study.enqueue_trial(clipped, user_attrs={"baseline": name})
 
 
+def run_waiting(study: optuna.Study, setup: SearchSetup) -> None:
+    """Run the queued trials (the baselines) here, before workers start: on SQLite two
+    workers can pop the same queued trial, and the second then fails to report it."""
+    waiting = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.WAITING,))
+    if waiting:
+        study.optimize(objective(setup.make_env(), setup.seeds), n_trials=len(waiting))
+
+
 def run_worker(url: str, name: str, trials: int, sampler: str, seed: int) -> None:
     """One worker process: join the study and run trials until it holds ``trials``
     finished ones (all workers together)."""

@@ -11,21 +11,20 @@ What is measured where:
 
 - **Step responses** (wheel speed, heading): the robot's own samples, as it streams them
   (set point, its measurement, its PID output), one per 20 ms period.
-- **Moves**: the vision frames, placed at their capture time, so the lag is compensated as
-  the paper did with SSL-Vision (Sec. 4); the goal is where the robot was stepped to (its
-  fused pose in the last status packet plus the step). Times count from when the team
-  server sent the step.
+- **Moves**: ordinary command packets, as the paper's Section 4 test sent them, measured
+  on the vision frames placed at their capture time, so the lag is compensated as the
+  paper did with SSL-Vision (Sec. 4); times count from when the team server sent the
+  command, heading errors from the commanded heading.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.config import WHEEL_LOOPS, Limits
+from controllers.config import WHEEL_LOOPS
 from controllers.pid import PidGains
 from controllers.tuning_client import StepResponse
 from ubot_env.pid_features import REACH_RADIUS, MoveOutcome
@@ -41,21 +40,12 @@ MIN_TURN = math.radians(1.5)
 HEADING_WINDOW_MS = 100  # ms either side: a move's heading is averaged over 0.2 s of frames
 CORRECTION_S = 0.5  # s; a heading correction's step test
 MAX_TURN = math.radians(150.0)  # rad; larger turns go in two halves
+SETTLED_RADIUS = 0.01  # m; a move starts from where vision sees the robot this close to it
+SETTLED_HEADING = math.radians(2.0)  # rad; and facing its way this closely
 
 
 class TuningLinkError(RuntimeError):
     """The robot did not answer a tuning request as the protocol says it must."""
-
-
-@dataclass(frozen=True)
-class MoveRecord:
-    """A move as the session measured it, with the robot's own step response."""
-
-    outcome: MoveOutcome
-    axis: str  # "x" or "y"
-    amplitude: float  # m, signed
-    heading: float  # rad, world frame, held during the move
-    response: StepResponse | None  # None if the robot's samples did not all arrive
 
 
 class LinkTuningSession:
@@ -66,29 +56,25 @@ class LinkTuningSession:
         advance_ms: lets ``ms`` of time pass (the simulator steps; on a real robot, sleep
             while the client's link is serviced).
         now_ms: the team server's clock, ms.
-        speed_limit: the robot's translational speed limit (m/s, its firmware's
-            ``Limits.max_speed``): a move's PID output beyond it counts as saturated.
     Call :meth:`on_vision` with every vision frame's capture time and this robot's pose
     (``for_arena`` wires it to an arena's frame listeners).
     """
 
     def __init__(self, client: RobotClient, advance_ms: Callable[[int], None],
-                 now_ms: Callable[[], int], speed_limit: float = Limits().max_speed) -> None:
+                 now_ms: Callable[[], int]) -> None:
         self.client = client
-        self.speed_limit = speed_limit
         self._advance = advance_ms
         self._now = now_ms
         self.vision: list[tuple[int, tuple[float, float, float]]] = []  # (capture ms, pose)
+        self._dropped = 0  # frames trimmed off the front of ``vision``
         self.frames_sent = 0  # tuning frames written on the link
         self._detach: Callable[[], None] | None = None
 
     @classmethod
     def for_arena(cls, arena, robot: int = 0) -> LinkTuningSession:
         """A session on robot ``robot`` of a ``ubot_env.arena.Arena``: its client, its clock,
-        its vision feed, the speed limit of the configuration it booted with. Call
-        :meth:`close` to stop listening to the arena's frames."""
-        session = cls(arena.clients[robot], arena.run_ms, lambda: arena.time_ms,
-                      arena.firmware_configs[robot].limits.max_speed)
+        its vision feed. Call :meth:`close` to stop listening to the arena's frames."""
+        session = cls(arena.clients[robot], arena.run_ms, lambda: arena.time_ms)
 
         def listen(frame) -> None:
             pose = frame.robots[robot]
@@ -106,8 +92,19 @@ class LinkTuningSession:
 
     def on_vision(self, capture_ms: int, pose: tuple[float, float, float]) -> None:
         self.vision.append((capture_ms, pose))
-        if len(self.vision) > 4096:  # keep the last minute or so at 60 fps
+        if len(self.vision) > 4096:  # keep the last half minute or more (60 fps at most)
             del self.vision[:2048]
+            self._dropped += 2048
+
+    @property
+    def frames_seen(self) -> int:
+        """Vision frames received so far: a mark for :meth:`frames_since`."""
+        return self._dropped + len(self.vision)
+
+    def frames_since(self, mark: int) -> list[tuple[int, tuple[float, float, float]]]:
+        """The frames received since ``frames_seen`` was ``mark`` (a move's worth at most:
+        older ones may have been trimmed)."""
+        return self.vision[max(0, mark - self._dropped):]
 
     # --- the protocol ---------------------------------------------------------------------
     def _send(self, frame: bytes) -> None:
@@ -220,72 +217,77 @@ class LinkTuningSession:
             self.hold(settle_ms)
         return first
 
-    def move(self, axis: str, amplitude: float, heading: float, duration: float,
-             timeout: float, wait: float) -> MoveRecord:
-        """A Section 4 move as a step test on x or y, the robot facing ``heading`` (rad).
+    def drive_to(self, pose: tuple[float, float, float], settle_ms: int,
+                 timeout_ms: int = 6000) -> None:
+        """Command the robot to ``pose`` and hold ``settle_ms`` once vision (by capture
+        time) sees it there: within ``SETTLED_RADIUS`` and ``SETTLED_HEADING``, or after
+        ``timeout_ms`` in any case."""
+        self.client.set_target(*pose)
+        start_ms, seen, there = self._now(), self.frames_seen, None
+        while there is None and self._now() < start_ms + timeout_ms:
+            self._advance(PERIOD_MS)
+            for capture_ms, (x, y, theta) in self.frames_since(seen):
+                if (capture_ms >= start_ms
+                        and math.hypot(x - pose[0], y - pose[1]) <= SETTLED_RADIUS
+                        and abs(math.remainder(theta - pose[2], 2 * math.pi))
+                        <= SETTLED_HEADING):
+                    there = capture_ms
+                    break
+            seen = self.frames_seen
+        self.hold(settle_ms)
 
-        Measured on vision frames by capture time: the time to within 50 mm of the goal,
-        the heading error then and the worst heading deviation on the way (from the
-        heading vision saw as the step began), the overshoot along the move,
-        and the distance to the goal ``wait`` s after getting there. ``duration`` is the
-        step test's (the robot keeps the stepped target after it); ``timeout`` (s) is how
-        long the move may take.
+    def move(self, goal: tuple[float, float, float], timeout: float,
+             wait: float) -> MoveOutcome:
+        """A Section 4 move: command ``goal`` (x, y, heading) with an ordinary command
+        packet, as the paper's test did, and measure it on vision frames by capture time.
+
+        The time to within 50 mm of the goal, counted from when the command was sent; the
+        heading error then and the worst heading deviation until the measurement ends, both
+        from the commanded heading (the paper's figures); the overshoot past the goal along
+        the move; the distance to the goal ``wait`` s after getting there. ``timeout`` (s)
+        is how long the move may take.
         """
-        if axis not in ("x", "y"):
-            raise ValueError(f"a move steps x or y, not {axis!r}")
         x0, y0, _ = self.fused_pose()
-        k = 0 if axis == "x" else 1
-        goal = (x0 + amplitude, y0) if k == 0 else (x0, y0 + amplitude)
+        heading = goal[2]
         start_ms = self._now()
-        first = len(self.vision)
-        self.start_step_test(axis, amplitude, duration)
+        first = self.frames_seen
+        self.client.set_target(*goal)
         timeout_ms, wait_ms = int(timeout * 1000), int(wait * 1000)
         reached_ms: int | None = None
         seen = first
         while True:
-            for capture_ms, (x, y, _) in self.vision[seen:]:
+            for capture_ms, (x, y, _) in self.frames_since(seen):
                 if (reached_ms is None and capture_ms >= start_ms
                         and math.hypot(x - goal[0], y - goal[1]) <= REACH_RADIUS):
                     reached_ms = capture_ms
-            seen = len(self.vision)
-            newest = self.vision[-1][0] if seen else -1
+            seen = self.frames_seen
+            newest = self.vision[-1][0] if self.vision else -1
             if newest >= (reached_ms + wait_ms if reached_ms is not None
                           else start_ms + timeout_ms):
                 break
             if self._now() >= start_ms + timeout_ms + wait_ms + MAX_VISION_LATENCY_MS:
                 break  # the camera lost the robot
             self._advance(PERIOD_MS)
-        frames = [(c, p) for c, p in self.vision[first:] if c >= start_ms]
+        frames = [(c, p) for c, p in self.frames_since(first) if c >= start_ms]
         if not frames:
             raise TuningLinkError("no vision frame of the robot during the move")
         capture = np.array([c for c, _ in frames])
         poses = np.array([p for _, p in frames])
-        # The heading the robot holds is its own estimate when the step began, which can
-        # sit a degree or two off ``heading`` (whole-degree status, fusion): judge the loop
-        # by how far the heading moves from where vision saw it then.
-        before = [math.remainder(p[2] - heading, 2 * math.pi) for c, p in self.vision
-                  if start_ms - 2 * HEADING_WINDOW_MS <= c <= start_ms]
-        held = heading + (float(np.mean(before)) if before else 0.0)
         # Heading error, signed, averaged over the frames within HEADING_WINDOW_MS: one
         # frame's heading noise (1° in the lab) is as large as the paper's figures.
-        off = np.remainder(poses[:, 2] - held + np.pi, 2 * np.pi) - np.pi
+        off = np.remainder(poses[:, 2] - heading + np.pi, 2 * np.pi) - np.pi
         near = np.abs(capture[:, None] - capture[None, :]) <= HEADING_WINDOW_MS
         smooth = np.abs(near @ off / near.sum(axis=1))
         at = int(np.searchsorted(capture, reached_ms)) if reached_ms is not None else -1
-        response = self.wait_for_test_end(duration)
-        saturation = 0.0
-        if response is not None and response.samples:
-            outputs = np.abs(response.columns()[3])
-            saturation = float(np.mean(outputs >= 0.99 * self.speed_limit))
-        outcome = MoveOutcome(
-            distance=abs(amplitude),
+        direction = np.array([goal[0] - x0, goal[1] - y0])
+        length = float(np.hypot(*direction))
+        along = (poses[:, :2] - np.array(goal[:2])) @ (direction / max(length, 1e-9))
+        return MoveOutcome(
+            distance=length,
             time=(reached_ms - start_ms) / 1000 if reached_ms is not None else None,
             heading_error=float(smooth[at]), heading_deviation=float(smooth.max()),
-            overshoot=max(0.0, float(np.max(math.copysign(1.0, amplitude)
-                                            * (poses[:, k] - goal[k])))),
-            error_after_wait=float(math.hypot(poses[-1, 0] - goal[0], poses[-1, 1] - goal[1])),
-            saturation=saturation)
-        return MoveRecord(outcome, axis, amplitude, heading, response)
+            overshoot=max(0.0, float(along.max())),
+            error_after_wait=float(math.hypot(poses[-1, 0] - goal[0], poses[-1, 1] - goal[1])))
 
     def wheel_steps(self, amplitudes: tuple[float, ...], duration: float,
                     rest_ms: int) -> list[StepResponse]:

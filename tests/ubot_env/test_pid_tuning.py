@@ -22,7 +22,7 @@ from ubot_env.tuning_search import evaluate, objective
 from ubot_env.world import World
 
 ROOT = Path(__file__).resolve().parents[2]
-QUICK_MOVES = MoveExperiment(heading_offsets=(0.0, 90.0))
+QUICK_MOVES = MoveExperiment(heading_offsets=(0.0, 90.0), repeats=1)
 
 
 def default_action(env):
@@ -172,6 +172,15 @@ def test_tuned_gains_beat_the_default_and_meet_the_paper():
     default = section4_result("default", FirmwareConfig(), seed=7)
     assert tuned.summary.meets_paper
     assert tuned.cost < default.cost
+    # ... and the classical SIMC gains, identified over the link as the script does, by a
+    # clear margin (2.06 against 2.70 on these tries; 2.00 against 2.27 in docs/tuning.md)
+    from ubot_env.classical_tuning import classical_gains
+
+    env = UbotPidTuning(mode="all")
+    env.reset(seed=0)
+    simc_gains, _ = classical_gains(env.session, "simc", env.gain_space.loops)
+    simc = section4_result("simc", FirmwareConfig().with_gains(**simc_gains), seed=7)
+    assert tuned.cost < 0.95 * simc.cost
 
 
 @pytest.mark.slow
