@@ -209,10 +209,17 @@ class Link:
     # is 6.5 kB/s, 56 % of the link. At least one queued frame goes out each period.
     tuning_bytes_per_period: int = 96
     max_step_ms: int = 5000  # longest step test accepted (250 samples at 20 ms)
+    # Command watchdog, ms: with no well-formed command packet for this long the motors
+    # stop (duties 0, dribbler off, kick disarmed, the target becomes where the robot is)
+    # until the next one. Off (None) by default, as in the paper: a robot whose link dies
+    # finishes its last command and holds that pose.
+    watchdog_ms: int | None = None
 
     def __post_init__(self) -> None:
         _check_int(self, "tuning_bytes_per_period", 1)
         _check_int(self, "max_step_ms", 1)
+        if self.watchdog_ms is not None:
+            _check_int(self, "watchdog_ms", 1)
 
 
 @dataclass(frozen=True)
@@ -241,6 +248,10 @@ class FirmwareConfig:
         if self.link.max_step_ms < self.timing.period_ms:
             raise _fail(self, "link", f"max_step_ms must cover one period "
                         f"({self.timing.period_ms} ms)", self.link.max_step_ms)
+        watchdog_ms = self.link.watchdog_ms
+        if watchdog_ms is not None and watchdog_ms < self.timing.period_ms:
+            raise _fail(self, "link", f"watchdog_ms must cover one period "
+                        f"({self.timing.period_ms} ms)", watchdog_ms)
 
     @property
     def log_capacity(self) -> int:

@@ -28,6 +28,7 @@ from controllers.link import FrameParser
 from controllers.motion import PositionController
 from controllers.odometry import DeadReckoning, WheelSpeedMeter
 from controllers.packets import (
+    KICK_NONE,
     MAX_MM,
     VALID_BALL,
     VALID_TARGET,
@@ -49,6 +50,13 @@ def _sendable(metres: float) -> float:
     return _MAX_M if metres > _MAX_M else -_MAX_M if metres < -_MAX_M else metres
 
 
+def _duty(value: float) -> float:
+    """Saturate a duty to the HAL's [-1, 1]; NaN (overflowed arithmetic) stops the motor."""
+    if value != value:
+        return 0.0
+    return 1.0 if value > 1.0 else -1.0 if value < -1.0 else value
+
+
 @dataclass(frozen=True)
 class FirmwareCounters:
     """A snapshot of what the firmware has counted since boot."""
@@ -61,6 +69,7 @@ class FirmwareCounters:
     vision_applied: int
     vision_ignored: dict[str, int]  # by reason: too_old, repeat, out_of_order
     tuning_frames_lost: int  # tuning replies dropped from a full transmit queue
+    watchdog_trips: int = 0  # times the command watchdog stopped the motors
 
 
 class Firmware:
@@ -71,7 +80,8 @@ class Firmware:
         "_log", "_position", "_wheel_pids", "_pids", "_ball", "_parser", "_tuning",
         "_pending_vision", "_inbox", "_link_read", "_millis", "_scheduler_tick", "_x", "_y",
         "_theta", "_target_x", "_target_y", "_target_theta", "_commanded", "_target_commanded",
-        "_sp1", "_sp2", "_sp3", "_duties", "_position_ms", "_wheel_ms",
+        "_sp1", "_sp2", "_sp3", "_duties", "_position_ms", "_wheel_ms", "_watchdog_ms",
+        "_last_command_ms", "_stopped", "_watchdog_trips",
     )
 
     def __init__(self, hal: Hal, config: FirmwareConfig | None = None) -> None:
@@ -106,6 +116,11 @@ class Firmware:
         self._sp1 = self._sp2 = self._sp3 = 0.0  # wheel set points, m/s
         self._duties = (0.0, 0.0, 0.0)
         self._position_ms = self._wheel_ms = -1  # last run of each control task
+        # Command watchdog (off by default, as in the paper): counts from boot.
+        self._watchdog_ms = cfg.link.watchdog_ms
+        self._last_command_ms = 0  # arrival of the last command packet
+        self._stopped = False  # the watchdog has stopped the motors
+        self._watchdog_trips = 0
         self._scheduler = Scheduler(self._task_table(), cfg.timing.tick_ms)
         # Bound once: tick() runs at every tick.
         self._link_read = hal.link_read
@@ -182,6 +197,12 @@ class Firmware:
         return self._duties
 
     @property
+    def motors_stopped(self) -> bool:
+        """Whether the command watchdog holds the motors stopped (no command for
+        ``config.link.watchdog_ms``); the next command packet releases them."""
+        return self._stopped
+
+    @property
     def step_test_running(self) -> bool:
         return self._tuning.test is not None
 
@@ -201,6 +222,7 @@ class Firmware:
             vision_applied=self._log.applied,
             vision_ignored=dict(self._log.ignored),
             tuning_frames_lost=self._tuning.lost_frames,
+            watchdog_trips=self._watchdog_trips,
         )
 
     # --- the eight tasks ------------------------------------------------------------------
@@ -223,18 +245,43 @@ class Firmware:
 
     def _process_command(self) -> None:
         inbox = self._inbox
-        if not inbox:
-            return
-        for arrived_ms, frame in inbox:
-            if type(frame) is CommandPacket:
-                self._apply_command(frame, arrived_ms)
-            else:
-                self._handle_tuning_request(frame)
-        inbox.clear()
+        if inbox:
+            for arrived_ms, frame in inbox:
+                if type(frame) is CommandPacket:
+                    self._apply_command(frame, arrived_ms)
+                else:
+                    self._handle_tuning_request(frame)
+            inbox.clear()
+        if self._watchdog_ms is not None and not self._stopped:
+            if self._scheduler.now_ms - self._last_command_ms >= self._watchdog_ms:
+                self._stop_motors()
+
+    def _stop_motors(self) -> None:
+        """The command watchdog ran out: stop everything that moves until the next command.
+        The robot is to stay where it stops, so the target becomes the fused pose."""
+        self._stopped = True
+        self._watchdog_trips += 1
+        self._tuning.end(ABORTED)
+        self._ball.command(0, KICK_NONE, 0)
+        self._target_x, self._target_y, self._target_theta = self._x, self._y, self._theta
+        self._sp1 = self._sp2 = self._sp3 = 0.0
+        self._reset_loops()
+
+    def _reset_loops(self) -> None:
+        self._position.reset()
+        for pid in self._wheel_pids:
+            pid.reset()
 
     def _apply_command(self, cmd: CommandPacket, arrived_ms: int) -> None:
         """Paper: a new command overwrites the one in progress; the validity bits say
         which parts to use (a vision-only command still feeds the fusion)."""
+        self._last_command_ms = arrived_ms
+        if self._stopped:
+            # A command again after the watchdog stopped the motors: start from rest, held
+            # where the robot came to a stop unless this command says otherwise.
+            self._stopped = False
+            self._target_x, self._target_y, self._target_theta = self._x, self._y, self._theta
+            self._reset_loops()
         validity = cmd.validity
         if validity & VALID_TARGET:
             test = self._tuning.test
@@ -281,6 +328,8 @@ class Firmware:
         now = self._scheduler.now_ms
         dt = (now - self._position_ms) * 0.001 if self._position_ms >= 0 else self._period_s
         self._position_ms = now
+        if self._stopped:
+            return  # set points stay 0
         test = self._tuning.test
         if test is not None and test.wheel is not None:
             # Wheel step test: the position loops are suspended, one wheel takes the step.
@@ -297,12 +346,22 @@ class Firmware:
         now = self._scheduler.now_ms
         dt = (now - self._wheel_ms) * 0.001 if self._wheel_ms >= 0 else self._period_s
         self._wheel_ms = now
+        if self._stopped:
+            self._duties = (0.0, 0.0, 0.0)
+            self._hal.set_motor_duties(0.0, 0.0, 0.0)
+            return
         m = self._meter
         pid1, pid2, pid3 = self._wheel_pids
-        duties = self._duties = (pid1.update(self._sp1, m.v1, dt),
-                                 pid2.update(self._sp2, m.v2, dt),
-                                 pid3.update(self._sp3, m.v3, dt))
-        self._hal.set_motor_duties(*duties)
+        d1 = pid1.update(self._sp1, m.v1, dt)
+        d2 = pid2.update(self._sp2, m.v2, dt)
+        d3 = pid3.update(self._sp3, m.v3, dt)
+        if not (-1.0 <= d1 <= 1.0 and -1.0 <= d2 <= 1.0 and -1.0 <= d3 <= 1.0):
+            # Online tuning may set a wheel loop's output limit above 1, or gains so large
+            # that the arithmetic overflows; the HAL takes duties in [-1, 1] (found by
+            # fuzzing: a well-formed !S frame gave duty 2.0).
+            d1, d2, d3 = _duty(d1), _duty(d2), _duty(d3)
+        duties = self._duties = (d1, d2, d3)
+        self._hal.set_motor_duties(d1, d2, d3)
         test = self._tuning.test
         if test is not None and test.wheel is not None:
             wheel = test.wheel

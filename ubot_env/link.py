@@ -6,6 +6,12 @@ is a stream). A write can be lost whole (a dropped radio frame) and single
 bytes can be corrupted (a flipped bit), each with its own probability; what
 the receiver makes of that is the packet parser's business.
 
+Faults for reliability tests (issue 9; all off by default): losses that come in
+bursts (a Gilbert-Elliott chain: each write moves the channel between a good
+state, losing ``loss``, and a bad one, losing ``burst_loss``), and a radio that
+dies for good ``dies_after_ms`` after the link's first write (a flat battery, a
+module out of range). ``BluetoothLink.alive = False`` kills it at any moment.
+
 Default baud: 115200. The paper's 60 commands/s of 37 bytes need
 60·37·10 = 22.2 kbit/s, and the 33-byte status every 20 ms needs 16.5 kbit/s
 the other way; 9600 (an HC-05's factory rate) would cap commands at 26/s,
@@ -21,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ubot_env.config import require_int, require_range
+from ubot_env.config import require, require_int, require_range
 from ubot_env.random_draws import integer_draws
 
 BITS_PER_BYTE = 10  # UART 8N1: start + 8 data + stop
@@ -33,8 +39,17 @@ class LinkParams:
     baud: int = 115200  # bit/s; see the module docstring for why
     latency_ms: int = 8  # ms; ours: Bluetooth SPP round trips of 10–30 ms are typical
     jitter_ms: int = 4  # ms; each write adds uniform [0, jitter]
-    loss: float = 0.0  # probability a write is lost whole
+    loss: float = 0.0  # probability a write is lost whole (in the good state, with bursts)
     corruption: float = 0.0  # probability each byte has one bit flipped
+    # Gilbert-Elliott bursts: per write, the chance that a burst begins (good -> bad) and
+    # that it ends (bad -> good, so bursts last 1/burst_end writes on average), and the
+    # loss in a burst. burst_start = 0: no bursts, no extra random draws.
+    burst_start: float = 0.0  # probability per write
+    burst_end: float = 0.1  # probability per write; mean burst 10 writes (~0.2 s of status)
+    burst_loss: float = 1.0  # probability a write in a burst is lost
+    # The radio dies for good this long after the first write since the last reset (in
+    # either direction: for an Arena, the team server's first command). None: never.
+    dies_after_ms: int | None = None  # ms
 
     def __post_init__(self) -> None:
         require_int(self, "baud", 300, 10_000_000)
@@ -42,6 +57,21 @@ class LinkParams:
         require_int(self, "jitter_ms", 0, 10_000)
         require_range(self, "loss", 0.0, 1.0)
         require_range(self, "corruption", 0.0, 1.0)
+        require_range(self, "burst_start", 0.0, 1.0)
+        require_range(self, "burst_end", 0.0, 1.0)
+        require_range(self, "burst_loss", 0.0, 1.0)
+        require(self, "burst_end", self.burst_end > 0.0 or self.burst_start == 0.0,
+                "must be > 0 when burst_start is (a burst would never end)")
+        if self.dies_after_ms is not None:
+            require_int(self, "dies_after_ms", 0)
+
+    @property
+    def mean_loss(self) -> float:
+        """Long-run fraction of writes lost, bursts included (the chain's stationary mix)."""
+        if not self.burst_start:
+            return self.loss
+        bad = self.burst_start / (self.burst_start + self.burst_end)
+        return (1.0 - bad) * self.loss + bad * self.burst_loss
 
     def transmit_us(self, n_bytes: int) -> int:
         """Time on the wire for ``n_bytes``, µs (rounded up)."""
@@ -66,6 +96,10 @@ class LinkChannel:
         self._last_arrival_us = 0
         self.next_arrival_us = NEVER_US
         self.alive = True  # a dead channel swallows every write
+        self.in_burst = False  # the Gilbert-Elliott chain's state
+        # When the radio dies (µs), set by the first write when params.dies_after_ms; a
+        # one-item list so that BluetoothLink's two directions can share it (no cycle).
+        self.death_us = [NEVER_US]
         self.bytes_sent = 0
         self.writes_lost = 0
         self.bytes_corrupted = 0
@@ -78,7 +112,10 @@ class LinkChannel:
         self._last_arrival_us = 0
         self.next_arrival_us = NEVER_US
         self.alive = True
+        self.in_burst = False
+        self.death_us[0] = NEVER_US
         self.bytes_sent = self.writes_lost = self.bytes_corrupted = 0
+
 
     def idle_at_us(self, now_us: int) -> bool:
         """Whether the UART has finished sending everything written before ``now_us``."""
@@ -97,7 +134,20 @@ class LinkChannel:
         self._wire_free_us = start - (-n_bytes * BITS_PER_BYTE * 1_000_000 // p.baud)
         self.bytes_sent += n_bytes
         rng = self.rng
-        if not self.alive or (p.loss and rng.random() < p.loss):
+        if p.dies_after_ms is not None:
+            death = self.death_us
+            if death[0] == NEVER_US:  # the first write since reset, either way
+                death[0] = now_us + 1000 * p.dies_after_ms
+            if now_us >= death[0]:
+                self.alive = False
+        if p.burst_start:
+            # Gilbert-Elliott: the chain steps once per write, then the state's loss applies.
+            self.in_burst = (rng.random() >= p.burst_end if self.in_burst
+                             else rng.random() < p.burst_start)
+            loss = p.burst_loss if self.in_burst else p.loss
+        else:
+            loss = p.loss
+        if not self.alive or (loss and rng.random() < loss):
             self.writes_lost += 1
             return
         if p.corruption:
@@ -142,6 +192,7 @@ class BluetoothLink:
         self.params = params
         self.to_robot = LinkChannel(params, rng)
         self.to_server = LinkChannel(params, rng)
+        self.to_server.death_us = self.to_robot.death_us  # one radio: one death
 
     @property
     def alive(self) -> bool:

@@ -6,6 +6,12 @@ server after a latency (fixed plus jitter). Frames arrive in order, so a late
 frame holds back the ones behind it. Objects go undetected now and then, and
 whole frames are dropped. Two profiles: ``lab`` (the paper's set-up, frames up
 to 1 s late) and ``ssl`` (a modern SSL-Vision: about 35 ms, 1.5 mm, 60 fps).
+
+Faults for reliability tests (issue 9): an outage, a window in which the camera
+delivers nothing (``outage_start_ms``, ``outage_ms``, counted from ``reset``);
+latency beyond the command packet's 999 ms age field (``latency_ms`` up to 5 s:
+the team server then sends no vision at all, see ``RobotClient``); and heavy
+jitter (``jitter_ms``; frames still arrive in order, so they bunch up).
 """
 
 from __future__ import annotations
@@ -41,6 +47,10 @@ class VisionProfile:
     ball_noise: float = 0.0015  # m, standard deviation per axis
     frame_drop: float = 0.01  # probability a whole frame is lost
     detection_miss: float = 0.01  # probability one object is missing from a frame
+    # An outage: frames captured from outage_start_ms after reset, for outage_ms, never
+    # arrive (a camera or vision PC down). None: none.
+    outage_start_ms: int | None = None  # ms after VisionServer.reset
+    outage_ms: int = 0  # ms
 
     def __post_init__(self) -> None:
         require_int(self, "frame_rate", 1, 1000)
@@ -50,6 +60,9 @@ class VisionProfile:
         require_range(self, "frame_drop", 0.0, 1.0)
         require_range(self, "detection_miss", 0.0, 1.0)
         require(self, "name", bool(self.name), "must not be empty")
+        if self.outage_start_ms is not None:
+            require_int(self, "outage_start_ms", 0)
+        require_int(self, "outage_ms", 0)
 
 
 VISION_PROFILES = {
@@ -116,6 +129,7 @@ class VisionServer:
         self.next_arrival_ms = NEVER_MS
         self._last_arrival_ms = -1
         self.frames_dropped = 0
+        self.frames_blacked_out = 0  # captured during the profile's outage
 
     def reset(self, now_ms: int, rng: np.random.Generator | None = None) -> None:
         if rng is not None:
@@ -127,6 +141,7 @@ class VisionServer:
         self.next_arrival_ms = NEVER_MS
         self._last_arrival_ms = -1
         self.frames_dropped = 0
+        self.frames_blacked_out = 0
 
     def due(self, now_ms: int) -> bool:
         return now_ms >= self.next_capture_ms
@@ -140,6 +155,11 @@ class VisionServer:
         # Integer arithmetic: frame k is captured at epoch + floor(k·1000/fps) ms.
         self.next_capture_ms = self._epoch_ms + self._frame * 1000 // p.frame_rate
         rng = self.rng
+        if p.outage_ms and p.outage_start_ms is not None:
+            since = now_ms - self._epoch_ms - p.outage_start_ms
+            if 0 <= since < p.outage_ms:
+                self.frames_blacked_out += 1
+                return
         if p.frame_drop and rng.random() < p.frame_drop:
             self.frames_dropped += 1
             return
