@@ -18,6 +18,7 @@ import argparse
 import gc
 import json
 import math
+import os
 import time
 import tracemalloc
 from dataclasses import asdict, dataclass, field
@@ -61,6 +62,11 @@ class SoakReport:
     memory_peak_kib: float = 0.0
     memory_growth_per_episode_kib: float = 0.0
     memory_top_growth: list[str] = field(default_factory=list)
+    # Resident memory after each whole episode (cheap, so long soaks without tracemalloc,
+    # which slows the env about tenfold, still show whether memory stays flat).
+    rss_start_mib: float = 0.0  # after the second episode
+    rss_end_mib: float = 0.0
+    rss_growth_per_episode_kib: float = 0.0
 
     ball_squeezes: int = 0  # ticks with the ball deeper than the tolerance in a body
 
@@ -194,6 +200,15 @@ class SoakChecks:
         self.last = None
 
 
+def _resident_bytes() -> int:
+    """This process's resident set size (Linux /proc; 0 elsewhere)."""
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):  # pragma: no cover - not Linux
+        return 0
+
+
 def soak(blue: str = "random", yellow: str = "random", ticks: int = 1_000_000,
          duration_s: float = 120.0, seed: int = 0, vision: str = "ssl",
          tolerance_mm: float = 5.0, max_growth_kib: float = 16.0,
@@ -204,6 +219,7 @@ def soak(blue: str = "random", yellow: str = "random", ticks: int = 1_000_000,
     checks = SoakChecks(env, report, tolerance_mm / 1000.0)
     teams = {"blue": make_team(blue), "yellow": make_team(yellow)}
     memory: list[int] = []
+    rss: list[int] = []
     snapshot = None
     start = time.perf_counter()
     episode = 0
@@ -232,6 +248,12 @@ def soak(blue: str = "random", yellow: str = "random", ticks: int = 1_000_000,
         report.wall_s = time.perf_counter() - start
         if on_episode is not None:
             on_episode(report)
+        if complete and episode >= 2:
+            gc.collect()
+            rss.append(_resident_bytes())
+            report.rss_start_mib = rss[0] / 2**20
+            report.rss_end_mib = rss[-1] / 2**20
+            report.rss_growth_per_episode_kib = (rss[-1] - rss[0]) / 1024 / max(1, len(rss) - 1)
         if trace_memory and complete:
             gc.collect()  # live memory, not cyclic garbage the collector has yet to visit
             # Tracing starts after the first episode (imports, caches, JIT warm); the
