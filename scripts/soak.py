@@ -306,6 +306,9 @@ def _table(reports: list[SoakReport]):
         ("traced memory start, KiB", "{:.0f}", "memory_start_kib"),
         ("traced memory end, KiB", "{:.0f}", "memory_end_kib"),
         ("growth per episode, KiB", "{:.2f}", "memory_growth_per_episode_kib"),
+        ("resident memory start, MiB", "{:.1f}", "rss_start_mib"),
+        ("resident memory end, MiB", "{:.1f}", "rss_end_mib"),
+        ("resident growth per episode, KiB", "{:.1f}", "rss_growth_per_episode_kib"),
     ]
     for name, fmt, attr in rows:
         table.add_row(name, *(fmt.format(getattr(r, attr)) for r in reports))
