@@ -13,12 +13,19 @@ and the arena's ratio to both. The goal for the arena is at least 100× real tim
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import time
 from pathlib import Path
 
 from scripts.bench_physics import KICKOFF, _duty_table, bench_bare, bench_plant
+from scripts.bench_table import (
+    TIMING_COLUMNS,
+    add_ratios,
+    best_us_per_tick,
+    print_table,
+    report_goal,
+    write_json,
+)
 from ubot_env.arena import Arena
 
 TARGET_EVERY_TICKS = 5  # a strategy decision every 100 ms
@@ -86,29 +93,17 @@ def main(argv: list[str] | None = None) -> dict:
     bench_arena(50, targets)  # compile and warm up
     bench_plant(50, duties)
     tick_s = fresh_arena().world.params.timing.tick_ms / 1000.0
-    rows = {}
-    for name, fn in (("bare pymunk", lambda: bench_bare(args.ticks)),
-                     ("plant", lambda: bench_plant(args.ticks, duties)),
-                     ("arena", lambda: bench_arena(args.ticks, targets))):
-        best = min(fn() for _ in range(args.repeats))
-        us = best / args.ticks * 1e6
-        rows[name] = {"us_per_tick": us, "real_time_factor": tick_s / (us * 1e-6)}
-    bare, plant = rows["bare pymunk"]["us_per_tick"], rows["plant"]["us_per_tick"]
-    for row in rows.values():
-        row["ratio_to_bare"] = row["us_per_tick"] / bare
-        row["ratio_to_plant"] = row["us_per_tick"] / plant
-
+    runs = {"bare pymunk": lambda: bench_bare(args.ticks),
+            "plant": lambda: bench_plant(args.ticks, duties),
+            "arena": lambda: bench_arena(args.ticks, targets)}
+    rows = {name: {"us_per_tick": best_us_per_tick(run, args.ticks, args.repeats)}
+            for name, run in runs.items()}
+    add_ratios(rows, tick_s, {"ratio_to_bare": "bare pymunk", "ratio_to_plant": "plant"})
     print(f"4 U-bots in the loop, lab vision, {args.ticks} ticks of 20 ms, "
           f"best of {args.repeats}, one core")
-    print(f"{'':<12} {'µs/tick':>9} {'× real time':>12} {'× bare':>8} {'× plant':>8}")
-    for name, row in rows.items():
-        print(f"{name:<12} {row['us_per_tick']:9.1f} {row['real_time_factor']:12.0f} "
-              f"{row['ratio_to_bare']:8.2f} {row['ratio_to_plant']:8.2f}")
-    goal = rows["arena"]["real_time_factor"] >= GOAL_RTF
-    print(f"goal: arena ≥ {GOAL_RTF}× real time — {'met' if goal else 'NOT met'}")
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(rows, indent=2))
+    print_table(rows, (*TIMING_COLUMNS, ("× plant", "ratio_to_plant", ".2f")))
+    report_goal("arena", rows["arena"]["real_time_factor"], GOAL_RTF)
+    write_json(args.json, rows)
     return rows
 
 

@@ -12,12 +12,19 @@ The goal for now: the env with baseline actions at least 50× real time.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
 from agents.team import make_team, play_match
 from scripts.bench_physics import _duty_table, bench_bare, bench_plant
+from scripts.bench_table import (
+    TIMING_COLUMNS,
+    add_ratios,
+    best_us_per_tick,
+    print_table,
+    report_goal,
+    write_json,
+)
 from ubot_env.match import MatchRules
 from ubot_env.soccer import UbotSoccer2v2
 
@@ -51,35 +58,26 @@ def main(argv: list[str] | None = None) -> dict:
     duties = _duty_table(ticks)
     bench_plant(50, duties)  # compile and warm up
     bench_env(2.0, "baseline", "baseline", 0, args.vision)
-    rows: dict[str, dict] = {}
-    for name, fn in (("bare pymunk", lambda: (bench_bare(ticks), 0)),
-                     ("plant", lambda: (bench_plant(ticks, duties), 0))):
-        best = min(fn()[0] for _ in range(args.repeats))
-        rows[name] = {"us_per_tick": best / ticks * 1e6}
+    rows: dict[str, dict] = {
+        "bare pymunk": {"us_per_tick": best_us_per_tick(lambda: bench_bare(ticks), ticks,
+                                                        args.repeats)},
+        "plant": {"us_per_tick": best_us_per_tick(lambda: bench_plant(ticks, duties), ticks,
+                                                  args.repeats)},
+    }
     for blue, yellow in (("baseline", "baseline"), ("random", "random"), ("still", "still")):
         runs = [bench_env(args.seconds, blue, yellow, seed, args.vision)
                 for seed in range(args.repeats)]
         wall, steps = min(runs)
         rows[f"env, {blue} vs {yellow}"] = {"us_per_tick": wall / ticks * 1e6,
                                             "env_steps_per_s": steps / wall}
-    bare = rows["bare pymunk"]["us_per_tick"]
-    for row in rows.values():
-        row["real_time_factor"] = tick_ms / 1000.0 / (row["us_per_tick"] * 1e-6)
-        row["ratio_to_bare"] = row["us_per_tick"] / bare
-
+    add_ratios(rows, tick_ms / 1000.0, {"ratio_to_bare": "bare pymunk"})
     print(f"2v2, {args.seconds:.0f} s of match per run, best of {args.repeats}, one core, "
           f"{args.vision} vision")
-    print(f"{'':<26} {'µs/tick':>9} {'× real time':>12} {'× bare':>8} {'env steps/s':>12}")
-    for name, row in rows.items():
-        sps = f"{row['env_steps_per_s']:12.0f}" if "env_steps_per_s" in row else f"{'':>12}"
-        print(f"{name:<26} {row['us_per_tick']:9.1f} {row['real_time_factor']:12.0f} "
-              f"{row['ratio_to_bare']:8.2f} {sps}")
-    factor = rows["env, baseline vs baseline"]["real_time_factor"]
-    print(f"goal: env with baseline actions ≥ {GOAL_REAL_TIME:.0f}× real time — "
-          f"{'met' if factor >= GOAL_REAL_TIME else 'NOT met'} ({factor:.0f}×)")
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(rows, indent=2))
+    print_table(rows, (*TIMING_COLUMNS, ("env steps/s", "env_steps_per_s", ".0f")),
+                name_width=26)
+    report_goal("env with baseline actions",
+                rows["env, baseline vs baseline"]["real_time_factor"], GOAL_REAL_TIME)
+    write_json(args.json, rows)
     return rows
 
 

@@ -11,11 +11,18 @@ the plant is at least 300× real time on one core.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import time
 from pathlib import Path
 
+from scripts.bench_table import (
+    TIMING_COLUMNS,
+    add_ratios,
+    best_us_per_tick,
+    print_table,
+    report_goal,
+    write_json,
+)
 from ubot_env.world import World
 
 KICKOFF = [(-1.0, 0.4, 0.0), (-1.0, -0.4, 0.0), (1.0, 0.4, math.pi), (1.0, -0.4, math.pi)]
@@ -73,26 +80,17 @@ def main(argv: list[str] | None = None) -> dict:
     duties = _duty_table(args.ticks)
     bench_plant(50, duties)  # compile and warm up
     tick_s = World(robots=0).params.timing.tick_ms / 1000.0
-    rows = {}
-    for name, fn in (("bare pymunk", lambda: bench_bare(args.ticks)),
-                     ("plant", lambda: bench_plant(args.ticks, duties))):
-        best = min(fn() for _ in range(args.repeats))
-        us = best / args.ticks * 1e6
-        rows[name] = {"us_per_tick": us, "real_time_factor": tick_s / (us * 1e-6)}
-    bare = rows["bare pymunk"]["us_per_tick"]
-    for row in rows.values():
-        row["ratio_to_bare"] = row["us_per_tick"] / bare
-
+    rows = {
+        "bare pymunk": {"us_per_tick": best_us_per_tick(lambda: bench_bare(args.ticks),
+                                                        args.ticks, args.repeats)},
+        "plant": {"us_per_tick": best_us_per_tick(lambda: bench_plant(args.ticks, duties),
+                                                  args.ticks, args.repeats)},
+    }
+    add_ratios(rows, tick_s, {"ratio_to_bare": "bare pymunk"})
     print(f"4 robots + ball, {args.ticks} ticks of 20 ms, best of {args.repeats}, one core")
-    print(f"{'':<12} {'µs/tick':>9} {'× real time':>12} {'× bare':>8}")
-    for name, row in rows.items():
-        print(f"{name:<12} {row['us_per_tick']:9.1f} {row['real_time_factor']:12.0f} "
-              f"{row['ratio_to_bare']:8.2f}")
-    goal = rows["plant"]["real_time_factor"] >= 300
-    print(f"goal: plant ≥ 300× real time — {'met' if goal else 'NOT met'}")
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(rows, indent=2))
+    print_table(rows, TIMING_COLUMNS)
+    report_goal("plant", rows["plant"]["real_time_factor"], 300)
+    write_json(args.json, rows)
     return rows
 
 

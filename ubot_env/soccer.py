@@ -29,6 +29,7 @@ from ubot_env.match import (
     MatchRules,
     Referee,
     from_team_frame,
+    other_team,
     to_team_frame,
 )
 from ubot_env.observation import (
@@ -444,7 +445,7 @@ class UbotSoccer2v2(ParallelEnv):
         for agent in self.agents:
             i = self._index[agent]
             team = self._team[i]
-            goals = (score.of(team), score.of("yellow" if team == "blue" else "blue"))
+            goals = (score.of(team), score.of(other_team(team)))
             out[agent] = self._builder.build(self._sign[i], i, self._mate[i], self._opponents[i],
                                              snap, goals, left, since)
         return out

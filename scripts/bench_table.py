@@ -1,0 +1,51 @@
+"""What the benchmark scripts share: best-of timing, ratios, the printed table, JSON."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+
+def best_us_per_tick(run: Callable[[], float], ticks: int, repeats: int) -> float:
+    """µs per tick of the fastest of ``repeats`` calls of ``run`` (which returns seconds)."""
+    return min(run() for _ in range(repeats)) / ticks * 1e6
+
+
+def add_ratios(rows: dict[str, dict], tick_s: float, references: dict[str, str]) -> None:
+    """Give every row its real-time factor and, per ``references`` (column -> row name),
+    its time as a multiple of that row's."""
+    for row in rows.values():
+        row["real_time_factor"] = tick_s / (row["us_per_tick"] * 1e-6)
+        for column, name in references.items():
+            row[column] = row["us_per_tick"] / rows[name]["us_per_tick"]
+
+
+def print_table(rows: dict[str, dict], columns: Sequence[tuple[str, str, str]],
+                name_width: int = 12) -> None:
+    """Rows as a table; ``columns`` are (heading, row key, format) and a missing key prints
+    blank."""
+    print(f"{'':<{name_width}}" + "".join(f" {h:>{max(8, len(h))}}" for h, _, _ in columns))
+    for name, row in rows.items():
+        cells = []
+        for heading, key, fmt in columns:
+            width = max(8, len(heading))
+            cells.append(f" {format(row[key], fmt):>{width}}" if key in row else
+                         f" {'':>{width}}")
+        print(f"{name:<{name_width}}" + "".join(cells))
+
+
+def report_goal(what: str, factor: float, goal: float) -> bool:
+    met = factor >= goal
+    print(f"goal: {what} ≥ {goal:.0f}× real time — {'met' if met else 'NOT met'} ({factor:.0f}×)")
+    return met
+
+
+def write_json(path: Path | None, rows: dict[str, dict]) -> None:
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(rows, indent=2))
+
+
+TIMING_COLUMNS = (("µs/tick", "us_per_tick", ".1f"), ("× real time", "real_time_factor", ".0f"),
+                  ("× bare", "ratio_to_bare", ".2f"))
