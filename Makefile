@@ -5,9 +5,9 @@ PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
-EXTRAS ?= train,tune,render,dev
+EXTRAS ?= train,tune,render,field,dev
 
-.PHONY: demo paper physics-demo test test-slow test-all lint bench clean
+.PHONY: demo paper physics-demo test test-slow test-all lint bench proto clean
 
 # torch==2.13.0 goes in first: it is the CPU build on this machine's disk, and a
 # plain or open-ended torch requirement would pull a multi-GB CUDA build.
@@ -45,6 +45,11 @@ bench: $(STAMP)
 	$(PY) -m scripts.bench_firmware
 	$(PY) -m scripts.bench_arena
 	$(PY) -m scripts.bench_env
+
+# The SSL-Vision messages' Python module from our .proto (grpcio-tools' protoc, in the dev
+# extra); the result is committed, and a test checks it matches.
+proto: $(STAMP)
+	$(PY) -m grpc_tools.protoc -Ifieldlink --python_out=fieldlink fieldlink/ssl_vision_wrapper.proto
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .ruff_cache

@@ -9,6 +9,12 @@ paper's Section 4 protocol.
 
 Writes to --out (default out/tuning/): the study (study.db), the best gains as a file
 ``FirmwareConfig.from_file`` loads (--gains-out), report.md / report.json, and plots.
+
+On a real robot (its serial port, SSL-Vision; docs/field.md), through the same tuning
+session over the link:
+
+    python -m scripts.tune_pid --port /dev/rfcomm0 --apply docs/tuned_gains.json
+    python -m scripts.tune_pid --port /dev/rfcomm0 --identify simc --loops w1,w2,w3
 """
 
 from __future__ import annotations
@@ -53,7 +59,23 @@ def main(argv: list[str] | None = None) -> None:
                         "on fresh seeds; the best of them is the result")
     parser.add_argument("--validation-seeds", type=int, default=6)
     parser.add_argument("--no-report", action="store_true", help="search only (a worker)")
+    field = parser.add_argument_group("a real robot (or scripts.sim_field) over its serial port")
+    field.add_argument("--port", help="the robot's serial port: tune it, not the simulator")
+    field.add_argument("--baud", type=int, default=115200)
+    field.add_argument("--apply", type=Path, help="send these gains (a FirmwareConfig file) "
+                       "and read them back")
+    field.add_argument("--identify", choices=classical_tuning.RULES, default="simc",
+                       help="without --apply: identify the loops by step tests and tune them")
+    field.add_argument("--loops", default=",".join(LOOP_NAMES), help="loops to identify")
+    field.add_argument("--vision-address", default="224.5.23.2:10006")
+    field.add_argument("--interface", default="127.0.0.1")
+    field.add_argument("--vision-id", default="blue:0", help="the robot's SSL colour:id")
+    field.add_argument("--speed", type=float, default=1.0, help="clock speed (a simulated "
+                       "field's --speed)")
     args = parser.parse_args(argv)
+    if args.port:
+        _field(args, console=Console())
+        return
     args.out.mkdir(parents=True, exist_ok=True)
     storage = args.storage or f"sqlite:///{args.out / 'study.db'}"
     name = args.study or f"ubot-{args.mode}-{args.vision}"
@@ -129,6 +151,44 @@ def main(argv: list[str] | None = None) -> None:
     print(table)
     console.print(f"\n{summary}\nwrote {args.out}/report.md, report.json, search.png, "
                   f"step_responses_tuned.png; best gains {gains_out}")
+
+
+def _field(args, console: Console) -> dict[str, PidGains]:
+    """Tune (or load gains onto) one robot through its serial port and the vision feed."""
+    from fieldlink.clock import ScaledClock
+    from fieldlink.field_robot import FieldRobot
+    from fieldlink.serial_transport import SerialParams, SerialTransport
+    from fieldlink.ssl_vision import VisionIds
+    from fieldlink.vision_udp import VisionAddress, VisionReceiver
+
+    loops = tuple(args.loops.split(","))
+    if set(loops) - set(LOOP_NAMES):
+        raise SystemExit(f"--loops: unknown {sorted(set(loops) - set(LOOP_NAMES))}; the loops "
+                         f"are {', '.join(LOOP_NAMES)}")
+    clock = ScaledClock(args.speed)
+    with SerialTransport(SerialParams(args.port, args.baud)) as transport, \
+            VisionReceiver(VisionAddress.parse(args.vision_address, args.interface),
+                           VisionIds.parse(args.vision_id), clock.now_ms) as receiver:
+        robot = FieldRobot(transport, receiver, clock)
+        if not robot.wait_ready(5000 * args.speed):
+            raise SystemExit(f"no status packet and vision of the robot on {args.port} in 5 s")
+        session = robot.tuning_session()
+        if args.apply:
+            loaded = FirmwareConfig.from_file(args.apply).gains
+            gains = {loop: loaded.of(loop) for loop in LOOP_NAMES}
+            for loop, g in gains.items():
+                session.set_gains(loop, g)  # confirmed by the robot's report
+            console.print(f"the robot on {args.port} runs the gains of {args.apply}")
+            return gains
+        console.print(f"identifying {', '.join(loops)} on {args.port} by step tests ...")
+        gains, _ = classical_tuning.classical_gains(session, args.identify, loops)
+        gains_out = args.gains_out or args.out / "field_gains.json"
+        gains_out.parent.mkdir(parents=True, exist_ok=True)
+        _write_gains(gains_out, gains)
+        for loop, g in gains.items():
+            console.print(f"  {loop}: kp {g.kp:.4g}  ki {g.ki:.4g}  kff {g.kff:.4g}")
+        console.print(f"the robot runs them now; written to {gains_out}")
+        return gains
 
 
 def _classical(setup: SearchSetup) -> dict[str, dict]:

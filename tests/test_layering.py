@@ -1,5 +1,7 @@
 """The layers of the brief: controllers/ is firmware (standard library only, no simulator),
-ubot_env/ never reaches up into agents/ or scripts/, agents/ never into scripts/."""
+ubot_env/ never reaches up into fieldlink/, agents/ or scripts/, fieldlink/ (the field's
+I/O, on top of ubot_env's team server) never into agents/ or scripts/, agents/ never into
+fieldlink/ or scripts/."""
 
 import ast
 import sys
@@ -9,8 +11,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 FORBIDDEN_EVERYWHERE_BELOW = {
-    "ubot_env": {"agents", "scripts"},
-    "agents": {"scripts"},
+    "ubot_env": {"fieldlink", "agents", "scripts"},
+    "fieldlink": {"agents", "scripts"},
+    "agents": {"fieldlink", "scripts"},
 }
 
 

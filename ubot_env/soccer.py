@@ -18,7 +18,6 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
 from controllers import FirmwareConfig
-from controllers.packets import KICK_NONE, KICK_NOW, KICK_ON_BALL
 from ubot_env.arena import Arena
 from ubot_env.config import ParameterError
 from ubot_env.link import LinkParams
@@ -28,9 +27,7 @@ from ubot_env.match import (
     MatchEvent,
     MatchRules,
     Referee,
-    from_team_frame,
     other_team,
-    to_team_frame,
 )
 from ubot_env.observation import (
     ACTION_FIELDS,
@@ -45,7 +42,7 @@ from ubot_env.observation import (
 from ubot_env.params import FieldParams, RobotParams, WorldParams
 from ubot_env.render import BLUE, YELLOW, FieldRenderer, Ghost
 from ubot_env.rewards import REWARD_TERMS, RewardAccumulator, RewardWeights
-from ubot_env.team_server import BallIntent
+from ubot_env.team_server import apply_command
 from ubot_env.vision import VisionProfile
 from ubot_env.world import WorldState
 
@@ -396,35 +393,9 @@ class UbotSoccer2v2(ParallelEnv):
         return a
 
     def _apply(self, i: int, action: np.ndarray) -> None:
-        team = self._team[i]
-        client = self.arena.clients[i]
-        cmd = self.codec.decode(action)
-        x, y, theta = cmd.x, cmd.y, cmd.theta
-        if self.codec.relative:
-            known = client.status
-            if known is not None:
-                bx, by, bt = to_team_frame(team, known.x, known.y, known.theta)
-                x, y, theta = bx + x, by + y, bt + theta
-            else:
-                x = y = theta = None  # no pose known yet: hold
-        if x is not None:
-            client.set_target(*from_team_frame(team, x, y, theta))
-        dribbler = self.dribbler_level if cmd.dribbler else 0
-        intent = client.ball
-        if cmd.kick == "none":
-            if intent.kick_command != KICK_NONE or intent.dribbler != dribbler:
-                client.set_ball(dribbler=dribbler, kick_force=0, kick="none")
-        elif cmd.kick == "now":
-            if not (intent.kick_command == KICK_NOW and client.ball_pending):
-                client.set_ball(dribbler=dribbler, kick_force=cmd.kick_force, kick="now")
-        else:
-            want = BallIntent(cmd.kick_force, KICK_ON_BALL, dribbler)
-            if intent != want:
-                client.set_ball(dribbler=dribbler, kick_force=cmd.kick_force, kick="on_ball")
-                self._saw_ball[i] = False
-            elif self._saw_ball[i] and not client.possession and not client.ball_pending:
-                client.set_ball(kick="on_ball")  # it has kicked (or lost the ball): re-arm
-                self._saw_ball[i] = False
+        self._saw_ball[i] = apply_command(self.arena.clients[i], self._team[i],
+                                          self.codec.decode(action), self.codec.relative,
+                                          self.dribbler_level, self._saw_ball[i])
 
     # --- what agents see -------------------------------------------------------------------
     def _observations(self) -> dict[str, np.ndarray]:

@@ -34,6 +34,8 @@ from controllers.packets import (
     encode_command_fields,
 )
 from controllers.tuning_client import TuningClient
+from ubot_env.match import from_team_frame, to_team_frame
+from ubot_env.observation import TeamCommand
 
 KICK_WHEN = {"now": KICK_NOW, "on_ball": KICK_ON_BALL}
 BALL_RESEND_MS = 100  # ms; several status round trips (20 ms period + two link latencies)
@@ -245,3 +247,42 @@ class RobotClient:
             self._ball_sent_ms = now_ms
         return encode_command_fields(tx, ty, tth, vx, vy, vth, vision_age, kick_force,
                                      kick_command, dribbler, validity)
+
+
+def apply_command(client: RobotClient, team: str, command: TeamCommand, relative: bool,
+                  dribbler_level: int, saw_ball: bool) -> bool:
+    """Drive ``client`` by one decoded action (team frame), as the 2v2 env and the field's
+    team server both do; returns the new "has had the ball since armed" flag.
+
+    Targets go out in the world frame; relative targets are offsets from the pose in
+    the robot's last status (held until one has arrived). Ball handling is sent only
+    when it changes: "now" once per decision unless a kick is still in flight,
+    "on_ball" re-armed after the robot had the ball and lost it (it has kicked).
+    """
+    x, y, theta = command.x, command.y, command.theta
+    if relative:
+        known = client.status
+        if known is not None:
+            bx, by, bt = to_team_frame(team, known.x, known.y, known.theta)
+            x, y, theta = bx + x, by + y, bt + theta
+        else:
+            x = y = theta = None  # no pose known yet: hold
+    if x is not None:
+        client.set_target(*from_team_frame(team, x, y, theta))
+    dribbler = dribbler_level if command.dribbler else 0
+    intent = client.ball
+    if command.kick == "none":
+        if intent.kick_command != KICK_NONE or intent.dribbler != dribbler:
+            client.set_ball(dribbler=dribbler, kick_force=0, kick="none")
+    elif command.kick == "now":
+        if not (intent.kick_command == KICK_NOW and client.ball_pending):
+            client.set_ball(dribbler=dribbler, kick_force=command.kick_force, kick="now")
+    else:
+        want = BallIntent(command.kick_force, KICK_ON_BALL, dribbler)
+        if intent != want:
+            client.set_ball(dribbler=dribbler, kick_force=command.kick_force, kick="on_ball")
+            return False
+        if saw_ball and not client.possession and not client.ball_pending:
+            client.set_ball(kick="on_ball")  # it has kicked (or lost the ball): re-arm
+            return False
+    return saw_ball

@@ -1,0 +1,268 @@
+"""One team's team server on real I/O: its robots' serial ports, the vision feed, the wall clock.
+
+:class:`FieldTeamServer` does for one team what ``UbotSoccer2v2`` does for its agents, with
+the same parts: a ``RobotClient`` per robot (on any ``Transport``: a
+``fieldlink.serial_transport.SerialTransport`` on the field, or a pseudo-terminal to
+``fieldlink.sim_field``), the env's ``VisionTracker`` and ``ObservationBuilder`` for the
+49-entry observations, its ``ActionCodec`` for the actions, and the env's rules for ball
+handling (one kick per "now", "on_ball" re-armed after the robot had the ball). So a
+``TeamPolicy`` trained or scripted in the simulator runs unchanged on a field::
+
+    server = FieldTeamServer("blue", transports, receiver, clock)
+    policy.reset(TeamSpec("blue", server.agents, server.codec, server.field, 0.1))
+    server.run(policy.act, duration_s=60)
+
+What a field does not give a team server, it does not get: the score reads 0–0 (no
+referee box is wired in), and the time since the last restart is the time since the
+match began.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from controllers.packets import StatusPacket
+from fieldlink.clock import ScaledClock
+from ubot_env.link import LinkParams
+from ubot_env.match import TEAM_SIGN, TEAMS
+from ubot_env.observation import (
+    ACTION_SIZE,
+    ActionCodec,
+    ObservationBuilder,
+    VisionTracker,
+)
+from ubot_env.params import FieldParams
+from ubot_env.team_server import RobotClient, Transport, apply_command
+from ubot_env.vision import VisionFrame
+
+AGENTS = ("blue_0", "blue_1", "yellow_0", "yellow_1")  # vision frame order, as the env's
+
+
+def default_link_latency_ms(link: LinkParams | None = None) -> int:
+    """The one-way latency a client adds to vision ages: the Arena's figure for ``link``."""
+    p = link if link is not None else LinkParams()
+    return p.latency_ms + p.jitter_ms // 2 + p.transmit_us(37) // 1000
+
+
+class VisionSource(Protocol):
+    def poll(self) -> list[VisionFrame]: ...
+
+
+@dataclass
+class FieldRun:
+    """What one :meth:`FieldTeamServer.run` did."""
+
+    match_ms: int = 0  # team-server ms from the first decision to the end
+    ready_ms: int = 0  # ms spent waiting for the first status packets and vision frame
+    ready: bool = False  # whether they came (else the match went ahead without them)
+    decisions: int = 0
+    late_decisions: int = 0  # decision instants skipped because the loop was late
+    frames: int = 0  # vision frames received
+
+
+class FieldTeamServer:
+    """The team server of ``team``'s two robots.
+
+    Args:
+        team: ``"blue"`` or ``"yellow"``.
+        transports: the byte pipes to robots ``_0`` and ``_1``.
+        vision: a source of ``VisionFrame`` (robots in the order blue 0, blue 1, yellow 0,
+            yellow 1), such as ``fieldlink.vision_udp.VisionReceiver``.
+        clock: the team server's clock (``fieldlink.clock.ScaledClock``).
+        field: the field's sizes (SSL 2013 by default; ``VisionReceiver.geometry`` has
+            the real one's).
+        duration_s: the match's length (the observation's time left).
+        decision_ms: time between decisions (the env's default: 100 ms).
+        relative_targets, relative_reach, dribbler_level, command_rate: as the env's.
+        link_latency_ms: the radio's one-way latency, added to vision ages.
+    """
+
+    def __init__(self, team: str, transports: Sequence[Transport], vision: VisionSource,
+                 clock: ScaledClock, field: FieldParams | None = None,
+                 duration_s: float = 120.0, decision_ms: int = 100,
+                 relative_targets: bool = False, relative_reach: float = 1.0,
+                 dribbler_level: int = 9, command_rate: int = 60,
+                 link_latency_ms: int | None = None) -> None:
+        if team not in TEAMS:
+            raise ValueError(f"team must be one of {TEAMS} (got {team!r})")
+        if len(transports) != 2:
+            raise ValueError(f"a team has two robots: need 2 transports, got {len(transports)}")
+        if not isinstance(decision_ms, int) or decision_ms < 1:
+            raise ValueError(f"decision_ms must be a whole number of ms >= 1 "
+                             f"(got {decision_ms!r})")
+        if not duration_s > 0:
+            raise ValueError(f"duration_s must be > 0 (got {duration_s!r})")
+        self.team = team
+        self.agents = (f"{team}_0", f"{team}_1")
+        self.field = field if field is not None else FieldParams()
+        self.vision = vision
+        self.clock = clock
+        self.duration_ms = int(round(duration_s * 1000))
+        self.decision_ms = decision_ms
+        self.dribbler_level = dribbler_level
+        self.codec = ActionCodec(self.field, relative_targets, relative_reach)
+        self._builder = ObservationBuilder(self.field)
+        self.tracker = VisionTracker(len(AGENTS))
+        latency = default_link_latency_ms() if link_latency_ms is None else link_latency_ms
+        self._index = {agent: AGENTS.index(agent) for agent in self.agents}
+        self.clients = {agent: RobotClient(self._index[agent], transport, command_rate,
+                                           link_latency_ms=latency)
+                        for agent, transport in zip(self.agents, transports, strict=True)}
+        self._sign = TEAM_SIGN[team]
+        first = self._index[self.agents[0]]
+        self._mates = {self.agents[0]: first + 1, self.agents[1]: first}
+        self._opponents = (2, 3) if team == "blue" else (0, 1)
+        self._saw_ball = dict.fromkeys(self.agents, False)
+        self._status_seen: dict[str, StatusPacket | None] = dict.fromkeys(self.agents)
+        self._start_ms = clock.now_ms()
+        self.start(self._start_ms)
+
+    # --- the match's clock ------------------------------------------------------------------
+    def start(self, now_ms: int) -> None:
+        """The match begins at ``now_ms``; what the clients and the tracker knew is kept."""
+        self._start_ms = now_ms
+
+    def elapsed_ms(self, now_ms: int) -> int:
+        return now_ms - self._start_ms
+
+    # --- the link ---------------------------------------------------------------------------
+    def service(self, now_ms: int) -> int:
+        """Take in the vision frames that have arrived, then let every client read its link
+        and send its command if one is due. Returns the number of frames taken in."""
+        frames = self.vision.poll()
+        for frame in frames:
+            self.tracker.on_frame(frame)
+            for agent, client in self.clients.items():
+                client.on_vision(frame.capture_ms, frame.robots[self._index[agent]])
+        for client in self.clients.values():
+            client.update(now_ms)
+        self.note_statuses()
+        return len(frames)
+
+    def note_statuses(self) -> None:
+        """Remember which robots' status packets have shown the ball in the mouth since
+        their kick-on-ball was armed (the env looks once a tick; :meth:`service` does)."""
+        for agent, client in self.clients.items():
+            status = client.status
+            if status is not self._status_seen[agent]:
+                self._status_seen[agent] = status
+                if status is not None and status.possession:
+                    self._saw_ball[agent] = True
+
+    def ready(self) -> bool:
+        """Whether every robot has reported and a vision frame has come in."""
+        return self.tracker.frames > 0 and all(c.status is not None
+                                               for c in self.clients.values())
+
+    # --- what the policy sees ---------------------------------------------------------------
+    def observations(self, now_ms: int) -> dict[str, np.ndarray]:
+        """Each agent's observation vector now (the env's, in the team frame)."""
+        statuses: list[tuple[Any, bool, float]] = [(None, False, 0.0)] * len(AGENTS)
+        for agent, client in self.clients.items():
+            st = client.status
+            if st is not None:
+                statuses[self._index[agent]] = ((st.x, st.y, st.theta), st.possession,
+                                                (now_ms - client.status_ms) / 1000.0)
+        snap = self._builder.snapshot(statuses, self.tracker, now_ms)
+        elapsed = self.elapsed_ms(now_ms)
+        left = max(0.0, 1.0 - elapsed / self.duration_ms)
+        return {agent: self._builder.build(self._sign, self._index[agent], self._mates[agent],
+                                           self._opponents, snap, (0, 0), left,
+                                           max(0.0, elapsed / 1000.0))
+                for agent in self.agents}
+
+    # --- what the policy says ---------------------------------------------------------------
+    def apply(self, actions: Mapping[str, Any]) -> None:
+        """Carry out the agents' actions (an agent left out holds its target), as the env
+        does: all are checked before any is applied."""
+        checked = {agent: self._check(agent, action) for agent, action in actions.items()}
+        for agent, action in checked.items():
+            self._apply(agent, action)
+
+    def _check(self, agent: str, action: Any) -> np.ndarray:
+        if agent not in self.clients:
+            raise ValueError(f"unknown agent {agent!r}; this team server drives "
+                             f"{', '.join(self.agents)}")
+        try:
+            a = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{agent}: action must be {ACTION_SIZE} numbers") from exc
+        if a.shape != (ACTION_SIZE,) or not np.isfinite(a).all():
+            raise ValueError(f"{agent}: action must be {ACTION_SIZE} finite numbers "
+                             f"(got {a.tolist()})")
+        return a
+
+    def _apply(self, agent: str, action: np.ndarray) -> None:
+        self._saw_ball[agent] = apply_command(self.clients[agent], self.team,
+                                              self.codec.decode(action), self.codec.relative,
+                                              self.dribbler_level, self._saw_ball[agent])
+
+    # --- the loop ---------------------------------------------------------------------------
+    def run(self, act: Callable[[dict[str, np.ndarray]], Mapping[str, Any]],
+            duration_s: float | None = None, ready_timeout_s: float = 5.0,
+            poll_ms: int = 2,
+            on_decision: Callable[[FieldTeamServer, int], None] | None = None) -> FieldRun:
+        """Wait (up to ``ready_timeout_s``) for the robots' first status packets and a vision
+        frame, then play: a decision every ``decision_ms`` (``act(observations) ->
+        actions``), the links serviced every ``poll_ms`` in between, until ``duration_s``
+        (default: the match's) has passed on the clock."""
+        clock, result = self.clock, FieldRun()
+        waited_from = clock.now_ms()
+        while not self.ready() and clock.now_ms() - waited_from < ready_timeout_s * 1000.0 \
+                * clock.speed:
+            result.frames += self.service(clock.now_ms())
+            clock.sleep_until(clock.now_ms() + poll_ms)
+        now = clock.now_ms()
+        result.ready_ms = now - waited_from
+        result.ready = self.ready()
+        self.start(now)
+        length_ms = self.duration_ms if duration_s is None else int(round(duration_s * 1000))
+        end_ms, next_decision = now + length_ms, now
+        while now < end_ms:
+            result.frames += self.service(now)
+            if now >= next_decision:
+                self.apply(act(self.observations(now)))
+                result.decisions += 1
+                if on_decision is not None:
+                    on_decision(self, now)
+                next_decision += self.decision_ms
+                while next_decision <= now:  # the loop was held up: skip, never bunch up
+                    next_decision += self.decision_ms
+                    result.late_decisions += 1
+            clock.sleep_until(min(now + poll_ms, next_decision))
+            now = clock.now_ms()
+        result.match_ms = now - self._start_ms
+        return result
+
+
+def link_report(server: FieldTeamServer) -> dict[str, dict]:
+    """Per robot: what its client sent and heard, frames its parser dropped, and its
+    transport's counters where it keeps any (a serial port's reconnections)."""
+    out = {}
+    for agent, client in server.clients.items():
+        row = {**dataclasses.asdict(client.counters), "frames_ok": dict(client.parser.ok),
+               "frames_dropped": dict(client.parser.dropped),
+               "junk_bytes": client.parser.junk_bytes}
+        counters = getattr(client.transport, "counters", None)
+        if dataclasses.is_dataclass(counters):
+            row["transport"] = dataclasses.asdict(counters)
+            if hasattr(counters, "reconnects"):
+                row["transport"]["reconnects"] = counters.reconnects
+        out[agent] = row
+    return out
+
+
+def hold_in_place(server: FieldTeamServer) -> None:
+    """Make each robot hold where it reports itself: the last command a team server sends
+    before it stops (a robot left with a target would finish driving there)."""
+    for client in server.clients.values():
+        st = client.status
+        if st is not None and all(math.isfinite(v) for v in (st.x, st.y, st.theta)):
+            client.set_target(st.x, st.y, st.theta)
+        client.set_ball(dribbler=0, kick_force=0, kick="none")

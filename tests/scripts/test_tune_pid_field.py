@@ -1,0 +1,51 @@
+"""scripts/tune_pid.py --port: the PID tuner on a robot behind a serial port and SSL-Vision
+(a simulated one behind a pseudo-terminal)."""
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+for _module in ("serial", "google.protobuf", "optuna", "control"):
+    if importlib.util.find_spec(_module) is None:
+        pytest.skip(f"needs {_module} (the field and tune extras)", allow_module_level=True)
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fieldlink"))
+from field_helpers import loopback_vision_address  # noqa: E402
+
+from controllers import FirmwareConfig  # noqa: E402
+from fieldlink.sim_field import SimulatedField  # noqa: E402
+from scripts import tune_pid  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture
+def robot(tmp_path):
+    address = loopback_vision_address()
+    field = SimulatedField([tmp_path / "robot"], address=address)
+    with field:
+        field.start()
+        yield field, ["--port", str(tmp_path / "robot"), "--vision-address",
+                      f"{address.host}:{address.port}"]
+
+
+def test_apply_loads_gains_onto_the_robot(robot) -> None:
+    field, port = robot
+    tune_pid.main([*port, "--apply", str(ROOT / "docs/tuned_gains.json")])
+    wanted = FirmwareConfig.from_file(ROOT / "docs/tuned_gains.json").gains
+    for loop in ("w1", "x", "th"):
+        assert field.arena.firmwares[0].gains(loop) == wanted.of(loop)
+
+
+@pytest.mark.timeout(60)
+def test_identify_tunes_a_wheel_loop_by_its_step_test(robot, tmp_path) -> None:
+    field, port = robot
+    before = field.arena.firmwares[0].gains("w1")
+    tune_pid.main([*port, "--identify", "simc", "--loops", "w1", "--out", str(tmp_path)])
+    written = json.loads((tmp_path / "field_gains.json").read_text())["gains"]["w1"]
+    now = field.arena.firmwares[0].gains("w1")
+    assert now != before and now.kp == pytest.approx(written["kp"])
+    assert 0.3 < now.kff < 1.0  # 1/K of a plant near the firmware's own 0.56
