@@ -8,6 +8,7 @@ one match of two policies on an env and returns the result.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
@@ -133,7 +134,16 @@ TEAM_NAMES = ("baseline", "still", "random")
 
 
 def make_team(name: str) -> TeamPolicy:
-    """A team policy by name: ``baseline`` (scripted), ``still`` or ``random``."""
+    """A team policy by name: ``baseline`` (scripted), ``still``, ``random``, or the path of a
+    trained policy file (an SB3 ``.zip`` saved by ``agents.learned.save_policy``)."""
+    if not isinstance(name, str):
+        raise TypeError(f"a team is named by a string (got {type(name).__name__})")
+    if name.endswith(".zip") or "/" in name or os.sep in name:
+        from agents.learned import LearnedTeam
+
+        if not os.path.isfile(name):
+            raise FileNotFoundError(f"team {name!r}: no policy file there")
+        return LearnedTeam(name)
     if name == "baseline":
         from agents.baseline import BaselineTeam
 
@@ -142,4 +152,5 @@ def make_team(name: str) -> TeamPolicy:
         return StillTeam()
     if name == "random":
         return RandomTeam()
-    raise ValueError(f"unknown team {name!r}; choose one of {', '.join(TEAM_NAMES)}")
+    raise ValueError(f"unknown team {name!r}; choose one of {', '.join(TEAM_NAMES)} or give a "
+                     f"policy file (.zip)")

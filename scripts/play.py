@@ -34,9 +34,9 @@ def _has_display() -> bool:
 
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--blue", default="baseline", choices=TEAM_NAMES, help="blue's policy")
-    parser.add_argument("--yellow", default="baseline", choices=TEAM_NAMES,
-                        help="yellow's policy (the opponent)")
+    teams = f"{', '.join(TEAM_NAMES)} or a trained policy file (.zip)"
+    parser.add_argument("--blue", default="baseline", help=f"blue's policy: {teams}")
+    parser.add_argument("--yellow", default="baseline", help=f"yellow's policy: {teams}")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--vision", default="ssl", choices=sorted(VISION_PROFILES),
                         help="ssl: 35-40 ms; lab: the paper's 0.5-1 s late frames")
@@ -53,6 +53,7 @@ def main(argv: list[str] | None = None) -> dict:
     args = parser.parse_args(argv)
 
     console = Console()
+    blue_team, yellow_team = make_team(args.blue), make_team(args.yellow)  # a bad name fails now
     env = UbotSoccer2v2(rules=MatchRules(duration_s=args.duration), vision=args.vision,
                         pixels_per_metre=args.ppm)
     viewer = None
@@ -98,8 +99,7 @@ def main(argv: list[str] | None = None) -> dict:
 
     start = time.perf_counter()
     with progress:
-        result = play_match(env, make_team(args.blue), make_team(args.yellow), seed=args.seed,
-                            on_step=on_step)
+        result = play_match(env, blue_team, yellow_team, seed=args.seed, on_step=on_step)
     wall = time.perf_counter() - start
     if viewer is not None:
         viewer.close()

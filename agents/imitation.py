@@ -1,0 +1,172 @@
+"""A warm start for learning: the scripted baseline's decisions, cloned into a policy network.
+
+Learning a 2v2 strategy from nothing takes far more samples than a laptop
+gives in an afternoon. The standard shortcut (behaviour cloning, then
+reinforcement learning from there; e.g. AlphaStar) is used here:
+
+1. :func:`collect_demonstrations` plays matches and records, for every robot
+   and decision, its observation (what the team server saw) and the action a
+   :class:`~agents.baseline.BaselineTeam` chose for it. With a ``learner``
+   policy file it records DAgger-style: the learner's team is driven by the
+   learner (or, with probability ``beta``, by the baseline) while a shadow
+   baseline labels every state the learner reached, so the clone also learns
+   what to do where its own mistakes take it.
+2. :func:`clone_into` fits an SB3 actor-critic policy's mean action to those
+   labels (mean squared error over the scaled observation), leaving its
+   exploration noise to be set by the caller.
+
+Only observations and the baseline's actions are used: the clone sees
+nothing the baseline did not.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from agents.baseline import BaselineTeam
+from agents.team import TeamSpec, make_team
+from agents.training_env import ObservationScaler
+from ubot_env.match import MatchRules
+from ubot_env.soccer import UbotSoccer2v2
+
+
+@dataclass
+class Demonstrations:
+    """Scaled observations (n × 49) and the baseline's actions for them (n × 6)."""
+
+    observations: np.ndarray
+    actions: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.observations)
+
+    @classmethod
+    def concatenate(cls, parts: list[Demonstrations]) -> Demonstrations:
+        return cls(np.concatenate([p.observations for p in parts]),
+                   np.concatenate([p.actions for p in parts]))
+
+    def save(self, path) -> None:
+        np.savez_compressed(path, observations=self.observations, actions=self.actions)
+
+    @classmethod
+    def load(cls, path) -> Demonstrations:
+        with np.load(path) as data:
+            return cls(data["observations"], data["actions"])
+
+
+def _one_match(job: tuple[int, str | None, float, float, dict]) -> Demonstrations:
+    seed, learner, beta, duration_s, env_kwargs = job
+    from agents.training_env import _one_thread
+
+    _one_thread()
+    env = UbotSoccer2v2(rules=MatchRules(duration_s=duration_s), **env_kwargs)
+    rng = np.random.default_rng(seed)
+    observations, _ = env.reset(seed=seed)
+    scaler = ObservationScaler(env.field)
+    # The learner (if any) plays one colour, drawn per match; the baseline the other. A
+    # baseline instance also shadows the learner's team to label its states.
+    learner_team = ("blue", "yellow")[int(rng.integers(2))] if learner else None
+    teachers = {team: BaselineTeam() for team in ("blue", "yellow")}
+    for k, (team, teacher) in enumerate(teachers.items()):
+        teacher.reset(TeamSpec.of(env, team), seed * 2 + k)
+    player = None
+    if learner:
+        player = make_team(learner)
+        player.reset(TeamSpec.of(env, learner_team), seed)
+    obs_rows, act_rows = [], []
+    while env.agents:
+        actions = {}
+        for team, teacher in teachers.items():
+            mine = {a: o for a, o in observations.items() if a.startswith(team)}
+            labels = teacher.act(mine)
+            for agent in sorted(mine):
+                obs_rows.append(scaler(mine[agent]))
+                act_rows.append(np.asarray(labels[agent], np.float32))
+            if team == learner_team and rng.random() >= beta:
+                labels = player.act(mine)
+            actions.update(labels)
+        observations, *_ = env.step(actions)
+    env.close()
+    return Demonstrations(np.array(obs_rows, np.float32), np.array(act_rows, np.float32))
+
+
+def collect_demonstrations(matches: int, seed: int = 0, learner: str | None = None,
+                           beta: float = 0.0, duration_s: float = 120.0, workers: int = 2,
+                           progress: Any = None, **env_kwargs: Any) -> Demonstrations:
+    """Baseline-labelled samples from ``matches`` matches (see the module docstring).
+
+    ``progress(done, total)`` is called as matches finish.
+    """
+    if matches < 1:
+        raise ValueError(f"matches must be >= 1 (got {matches})")
+    if not 0.0 <= beta <= 1.0:
+        raise ValueError(f"beta must be in [0, 1] (got {beta})")
+    jobs = [(seed + i, learner, beta, duration_s, env_kwargs) for i in range(matches)]
+    parts: list[Demonstrations] = []
+    if workers <= 1:
+        for job in jobs:
+            parts.append(_one_match(job))
+            if progress:
+                progress(len(parts), matches)
+    else:
+        with mp.get_context("forkserver").Pool(workers) as pool:
+            for part in pool.imap(_one_match, jobs):
+                parts.append(part)
+                if progress:
+                    progress(len(parts), matches)
+    return Demonstrations.concatenate(parts)
+
+
+def clone_into(policy: Any, demos: Demonstrations, epochs: int = 20, batch_size: int = 512,
+               learning_rate: float = 1e-3, seed: int = 0, validation: float = 0.05,
+               progress: Any = None) -> dict[str, float]:
+    """Fit ``policy``'s mean action (an SB3 ``ActorCriticPolicy``) to the demonstrations.
+
+    Trains the actor only (features, policy layers, action head) with Adam on the
+    mean squared error; returns the final training and held-out losses.
+    ``progress(epoch, epochs, train_loss, val_loss)`` is called after each epoch.
+    """
+    import torch
+
+    gen = torch.Generator().manual_seed(seed)
+    obs = torch.as_tensor(demos.observations)
+    act = torch.as_tensor(np.clip(demos.actions, -1.0, 1.0))
+    order = torch.randperm(len(obs), generator=gen)
+    n_val = int(len(obs) * validation)
+    val_idx, train_idx = order[:n_val], order[n_val:]
+    actor = [p for name, p in policy.named_parameters()
+             if not name.startswith(("value_net", "mlp_extractor.value_net", "log_std"))]
+    optimiser = torch.optim.Adam(actor, lr=learning_rate)
+    schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, epochs)
+
+    def mean_action(x: torch.Tensor) -> torch.Tensor:
+        features = policy.extract_features(x, policy.pi_features_extractor)
+        latent_pi = policy.mlp_extractor.forward_actor(features)
+        return policy.action_net(latent_pi)
+
+    policy.set_training_mode(True)
+    train_loss = val_loss = float("nan")
+    for epoch in range(epochs):
+        perm = train_idx[torch.randperm(len(train_idx), generator=gen)]
+        total = 0.0
+        for start in range(0, len(perm), batch_size):
+            idx = perm[start:start + batch_size]
+            loss = torch.nn.functional.mse_loss(mean_action(obs[idx]), act[idx])
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            total += float(loss.detach()) * len(idx)
+        schedule.step()
+        train_loss = total / max(1, len(perm))
+        if n_val:
+            with torch.no_grad():
+                val_loss = float(torch.nn.functional.mse_loss(mean_action(obs[val_idx]),
+                                                              act[val_idx]))
+        if progress:
+            progress(epoch + 1, epochs, train_loss, val_loss)
+    policy.set_training_mode(False)
+    return {"train_mse": train_loss, "val_mse": val_loss}

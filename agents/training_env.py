@@ -1,0 +1,378 @@
+"""One team learns, the other is played: the 2v2 match as a gymnasium env and an SB3 vector env.
+
+Two layers, each with one job:
+
+* :class:`TeamEnv` is a ``gymnasium.Env``: the learning team's two robots act
+  together (observation ``(2, 49)``, action ``(2, 6)``, one row per robot, team
+  frame) while a :class:`~agents.team.TeamPolicy` plays the other team. Which
+  colour learns is drawn each episode (or fixed). The scalar reward is the two
+  robots' mean; each robot's own reward and reward terms are in ``info``.
+  It passes gymnasium's ``check_env`` and pickles, so SB3's ``SubprocVecEnv``
+  can run one per core.
+* :class:`SharedPolicyVecEnv` turns a vector of ``n`` :class:`TeamEnv` s into
+  an SB3 ``VecEnv`` of ``2n`` robots: each robot is an independent sample
+  with its own observation and reward, so one policy is shared by both robots
+  (parameter sharing). Episode ends, truncation flags and terminal
+  observations are split per robot the way SB3's bootstrapping expects.
+
+PettingZoo's SB3 tutorial goes through SuperSuit's vector wrappers, which
+lose infos and terminal observations across versions; this is ours, tested.
+
+:class:`ObservationScaler` maps the env's observation into roughly [-1, 1]
+(fixed, from the field's size and the observation's caps) so no running
+statistics have to travel with a trained policy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import gymnasium
+import numpy as np
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
+
+from agents.team import TeamPolicy, TeamSpec, make_team
+from ubot_env.match import TEAMS, other_team
+from ubot_env.observation import AGE_CAP, OBSERVATION_FIELDS
+from ubot_env.params import FieldParams
+from ubot_env.rewards import REWARD_TERMS
+from ubot_env.soccer import UbotSoccer2v2
+
+ROBOTS_PER_TEAM = 2
+ACTION_SIZE = 6
+PRIOR_FEATURES = ACTION_SIZE
+# A residual's reach per action field (x, y, θ, kick, kick level, dribbler), in action units:
+# ±0.1 is ±0.3 m along the field, ±0.2 m across it, ±18°; half the kick and dribbler range.
+RESIDUAL_SCALE = (0.1, 0.1, 0.1, 0.5, 0.5, 0.5)
+PRIORS = ("baseline",)
+
+OpponentSpec = str | TeamPolicy | Callable[[], TeamPolicy]
+
+
+class ObservationScaler:
+    """Observation → roughly [-1, 1], the same fixed map in training and play.
+
+    Positions are divided by the walls' half sizes, velocities by typical top
+    speeds (robot 2 m/s, ball 3 m/s: faster values read above 1), ages and the
+    time since a restart by ``AGE_CAP`` (5 s), goals by 5.
+    """
+
+    ROBOT_SPEED = 2.0  # m/s; U-bot top speed is 1.9 (paper)
+    BALL_SPEED = 3.0  # m/s; a level-9 kick gives 2.8 (paper Sec. 4)
+    GOALS = 5.0  # goals
+
+    def __init__(self, field: FieldParams) -> None:
+        per_bound = {"x": field.wall_half_length, "y": field.wall_half_width, "unit": 1.0,
+                     "robot_v": self.ROBOT_SPEED, "ball_v": self.BALL_SPEED, "age": AGE_CAP,
+                     "flag": 1.0, "goals": self.GOALS, "fraction": 1.0}
+        self.scale = np.array([per_bound[f.bound] for f in OBSERVATION_FIELDS], np.float32)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return (np.asarray(obs, np.float32) / self.scale).astype(np.float32)
+
+
+def _make_opponent(opponent: OpponentSpec) -> TeamPolicy:
+    if isinstance(opponent, str):
+        return make_team(opponent)
+    if isinstance(opponent, TeamPolicy):
+        return opponent
+    if callable(opponent):
+        made = opponent()
+        if not isinstance(made, TeamPolicy):
+            raise TypeError(f"the opponent factory returned {type(made).__name__}, "
+                            "not a TeamPolicy (reset(spec, seed) and act(observations))")
+        return made
+    raise TypeError(f"opponent must be a team name or file, a TeamPolicy or a factory "
+                    f"(got {type(opponent).__name__})")
+
+
+class TeamEnv(gymnasium.Env):
+    """The learning team's two robots against a scripted or frozen team (module docstring).
+
+    Args:
+        opponent: the other team: a name or policy file for ``make_team``
+            (``"baseline"``, ``"still"``, ``"random"``, ``path.zip``), a
+            ``TeamPolicy``, or a factory returning one.
+        team: ``"blue"``, ``"yellow"`` or ``"random"`` (drawn each episode from
+            the env's generator, so a seed replays it).
+        scale_observations: pass observations through :class:`ObservationScaler`.
+        prior: a residual policy's prior (``"baseline"`` or None): when given, the
+            learner's action is a correction, and the robots get
+            ``clip(prior action + residual_scale · action)``; the observation
+            rows then end with the prior's action (``PRIOR_FEATURES`` more).
+        residual_scale: per action field, how far a full correction (±1) moves the
+            prior's action (default ``RESIDUAL_SCALE``).
+        **env_kwargs: for ``UbotSoccer2v2`` (rules, vision, reward_weights ...).
+
+    ``info`` holds ``team`` (the learner's colour), ``agent_rewards`` (2,),
+    ``reward_terms`` (2 × ``len(REWARD_TERMS)``, unweighted), ``score`` (for,
+    against), ``events`` and ``match_time_s``.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, opponent: OpponentSpec = "baseline", team: str = "random",
+                 scale_observations: bool = True, render_mode: str | None = None,
+                 prior: str | None = None, residual_scale: Sequence[float] = RESIDUAL_SCALE,
+                 **env_kwargs: Any) -> None:
+        if prior is not None and prior not in PRIORS:
+            raise ValueError(f"prior must be None or one of {PRIORS} (got {prior!r})")
+        self.residual = ResidualPrior(prior, residual_scale) if prior is not None else None
+        if team not in (*TEAMS, "random"):
+            raise ValueError(f"team must be 'blue', 'yellow' or 'random' (got {team!r})")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array' (got {render_mode!r})")
+        self.match = UbotSoccer2v2(render_mode=render_mode, **env_kwargs)
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": self.match.metadata["render_fps"]}
+        self.team_choice = team
+        self.opponent = _make_opponent(opponent)
+        self._next_opponent: TeamPolicy | None = None
+        self.scaler = ObservationScaler(self.match.field) if scale_observations else None
+        space = self.match.observation_space("blue_0")
+        low, high = space.low, space.high
+        if self.scaler is not None:
+            low, high = self.scaler(low), self.scaler(high)
+        if self.residual is not None:
+            low = np.concatenate([low, -np.ones(PRIOR_FEATURES, np.float32)])
+            high = np.concatenate([high, np.ones(PRIOR_FEATURES, np.float32)])
+        self.observation_space = gymnasium.spaces.Box(
+            np.tile(low, (ROBOTS_PER_TEAM, 1)), np.tile(high, (ROBOTS_PER_TEAM, 1)),
+            dtype=np.float32)
+        self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (ROBOTS_PER_TEAM, ACTION_SIZE),
+                                                 dtype=np.float32)
+        self.team = TEAMS[0]
+        self._observations: dict[str, np.ndarray] = {}
+
+    # --- the learning team's view ----------------------------------------------------------
+    @property
+    def agents(self) -> tuple[str, str]:
+        return (f"{self.team}_0", f"{self.team}_1")
+
+    @property
+    def opponent_team(self) -> str:
+        return other_team(self.team)
+
+    def _own(self, observations: dict[str, np.ndarray]) -> np.ndarray:
+        obs = np.stack([observations[a] for a in self.agents]).astype(np.float32)
+        obs = self.scaler(obs) if self.scaler is not None else obs
+        if self.residual is not None:
+            mine = {a: observations[a] for a in self.agents}
+            obs = self.residual.features(obs, self.residual.propose(mine))
+        return obs
+
+    def set_opponent(self, opponent: OpponentSpec) -> None:
+        """Play the next episodes against another team (a league update); it takes over at
+        the next reset."""
+        self._next_opponent = _make_opponent(opponent)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if self._next_opponent is not None:
+            self.opponent, self._next_opponent = self._next_opponent, None
+        observations, infos = self.match.reset(seed=seed, options=options)
+        self.np_random = self.match.np_random  # the match owns the one generator
+        if self.team_choice == "random":
+            self.team = TEAMS[int(self.np_random.integers(2))]
+        else:
+            self.team = self.team_choice
+        opponent_seed = int(self.np_random.integers(2**31))
+        self.opponent.reset(TeamSpec.of(self.match, self.opponent_team), opponent_seed)
+        if self.residual is not None:
+            self.residual.reset(TeamSpec.of(self.match, self.team), int(
+                self.np_random.integers(2**31)))
+        self._observations = observations
+        info = self._info(infos, np.zeros(2), None)
+        return self._own(observations), info
+
+    def step(self, action: Any):
+        action = np.asarray(action, dtype=np.float64)
+        if action.shape != self.action_space.shape:
+            raise ValueError(f"TeamEnv action must have shape {self.action_space.shape} "
+                             f"(one row per robot of {self.team}), got {action.shape}")
+        theirs = {a: o for a, o in self._observations.items()
+                  if a.startswith(self.opponent_team)}
+        actions = dict(self.opponent.act(theirs))
+        strays = set(actions) - set(theirs)
+        if strays:
+            raise ValueError(f"the opponent {type(self.opponent).__name__} returned actions "
+                             f"for agents not its own: {sorted(strays)}")
+        if self.residual is not None:
+            action = self.residual.apply(action)
+        for row, agent in enumerate(self.agents):
+            actions[agent] = action[row]
+        observations, rewards, terminated, truncated, infos = self.match.step(actions)
+        self._observations = observations
+        me = self.agents
+        agent_rewards = np.array([rewards[a] for a in me])
+        info = self._info(infos, agent_rewards, infos[me[0]])
+        return (self._own(observations), float(agent_rewards.mean()), bool(terminated[me[0]]),
+                bool(truncated[me[0]]), info)
+
+    def _info(self, infos: dict, agent_rewards: np.ndarray, first: dict | None) -> dict:
+        me = self.agents
+        terms = np.array([[infos[a]["reward_terms"][t] for t in REWARD_TERMS] for a in me])
+        blue, yellow = infos[me[0]]["score"]
+        score = (blue, yellow) if self.team == "blue" else (yellow, blue)
+        return {"team": self.team, "agent_rewards": agent_rewards, "reward_terms": terms,
+                "score": score, "events": infos[me[0]]["events"],
+                "match_time_s": infos[me[0]]["match_time_s"]}
+
+    def render(self):
+        return self.match.render_frame() if self.render_mode == "rgb_array" else None
+
+    def close(self) -> None:
+        self.match.close()
+
+
+class ResidualPrior:
+    """A scripted team whose actions a residual policy corrects (``TeamEnv(prior=...)`` and
+    ``LearnedTeam`` share it, so training and play compute the same thing)."""
+
+    def __init__(self, prior: str, scale: Sequence[float] = RESIDUAL_SCALE) -> None:
+        if prior not in PRIORS:
+            raise ValueError(f"prior must be one of {PRIORS} (got {prior!r})")
+        scale = np.asarray(scale, np.float64)
+        if scale.shape != (ACTION_SIZE,) or not np.all(np.isfinite(scale)) or np.any(scale < 0):
+            raise ValueError(f"residual_scale must be {ACTION_SIZE} finite values >= 0 "
+                             f"(got {scale.tolist()})")
+        self.name, self.scale = prior, scale
+        self.team = make_team(prior)
+        self._last = np.zeros((ROBOTS_PER_TEAM, ACTION_SIZE))
+
+    def reset(self, spec: TeamSpec, seed: int | None) -> None:
+        self.team.reset(spec, seed)
+        self.agents = spec.agents
+
+    def propose(self, observations: dict[str, np.ndarray]) -> np.ndarray:
+        """The prior's actions for the team's two robots (rows in agent order); they are kept
+        for :meth:`apply`."""
+        chosen = self.team.act(observations)
+        self._last = np.stack([np.asarray(chosen[a], np.float64) for a in self.agents])
+        return self._last
+
+    @staticmethod
+    def features(scaled_obs: np.ndarray, proposal: np.ndarray) -> np.ndarray:
+        return np.concatenate([scaled_obs, proposal.astype(np.float32)], axis=-1)
+
+    def apply(self, correction: np.ndarray) -> np.ndarray:
+        """The robots' actions: the last proposal moved by the correction (clipped to ±1)."""
+        correction = np.clip(np.asarray(correction, np.float64), -1.0, 1.0)
+        return np.clip(self._last + self.scale * correction, -1.0, 1.0)
+
+
+class SharedPolicyVecEnv(VecEnv):
+    """``n`` :class:`TeamEnv` s (any SB3 ``VecEnv`` of them) as ``2n`` single robots.
+
+    Robot ``2k + r`` is row ``r`` of env ``k``. Rewards are each robot's own;
+    ``dones`` are shared by a team's two robots; ``infos`` are per robot with
+    its own ``reward_terms`` row and ``terminal_observation``, plus the team's
+    ``score`` and ``TimeLimit.truncated``. ``env_method``/``get_attr`` with
+    robot indices reach the robot's ``TeamEnv``.
+    """
+
+    def __init__(self, venv: VecEnv) -> None:
+        obs_space, act_space = venv.observation_space, venv.action_space
+        if (len(obs_space.shape) != 2 or obs_space.shape[0] != ROBOTS_PER_TEAM
+                or act_space.shape != (ROBOTS_PER_TEAM, ACTION_SIZE)):
+            raise ValueError(f"SharedPolicyVecEnv needs TeamEnvs (observation (2, n), "
+                             f"action (2, {ACTION_SIZE})); got {obs_space.shape} and "
+                             f"{act_space.shape}")
+        self.features = obs_space.shape[1]
+        self.venv = venv
+        single_obs = gymnasium.spaces.Box(obs_space.low[0], obs_space.high[0], dtype=np.float32)
+        single_act = gymnasium.spaces.Box(act_space.low[0], act_space.high[0], dtype=np.float32)
+        super().__init__(venv.num_envs * ROBOTS_PER_TEAM, single_obs, single_act)
+
+    def _split(self, obs: np.ndarray) -> np.ndarray:
+        return np.asarray(obs, np.float32).reshape(self.num_envs, self.features)
+
+    def reset(self) -> np.ndarray:
+        obs = self.venv.reset()
+        self.reset_infos = [dict(info) for info in self.venv.reset_infos
+                            for _ in range(ROBOTS_PER_TEAM)]
+        return self._split(obs)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        actions = np.asarray(actions)
+        self.venv.step_async(actions.reshape(self.venv.num_envs, ROBOTS_PER_TEAM, ACTION_SIZE))
+
+    def step_wait(self):
+        obs, _, dones, infos = self.venv.step_wait()
+        rewards = np.empty(self.num_envs, np.float32)
+        robot_infos: list[dict] = []
+        for k, info in enumerate(infos):
+            for r in range(ROBOTS_PER_TEAM):
+                rewards[k * ROBOTS_PER_TEAM + r] = info["agent_rewards"][r]
+                mine = {"team": info["team"], "score": info["score"],
+                        "reward_terms": info["reward_terms"][r],
+                        "match_time_s": info["match_time_s"], "robot": r}
+                for key in ("TimeLimit.truncated", "episode"):
+                    if key in info:
+                        mine[key] = info[key]
+                if "terminal_observation" in info:
+                    mine["terminal_observation"] = np.asarray(
+                        info["terminal_observation"], np.float32)[r]
+                robot_infos.append(mine)
+        self.reset_infos = [dict(info) for info in self.venv.reset_infos
+                            for _ in range(ROBOTS_PER_TEAM)]
+        return self._split(obs), rewards, np.repeat(dones, ROBOTS_PER_TEAM), robot_infos
+
+    # --- the rest of VecEnv: delegate, with robot indices mapped to env indices -------------
+    def _env_indices(self, indices) -> list[int]:
+        robots = range(self.num_envs) if indices is None else (
+            [indices] if isinstance(indices, int) else list(indices))
+        return sorted({i // ROBOTS_PER_TEAM for i in robots})
+
+    def close(self) -> None:
+        self.venv.close()
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        return self.venv.get_attr(attr_name, self._env_indices(indices))
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        self.venv.set_attr(attr_name, value, self._env_indices(indices))
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs):
+        return self.venv.env_method(method_name, *method_args,
+                                    indices=self._env_indices(indices), **method_kwargs)
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        flags = self.venv.env_is_wrapped(wrapper_class, self._env_indices(indices))
+        return [f for f in flags for _ in range(ROBOTS_PER_TEAM)]
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        return self.venv.get_images()
+
+    def seed(self, seed: int | None = None):
+        return self.venv.seed(seed)
+
+
+def make_team_vec_env(n_envs: int, opponent: OpponentSpec = "baseline", seed: int = 0,
+                      subprocess: bool = True, start_method: str = "forkserver",
+                      **env_kwargs: Any) -> SharedPolicyVecEnv:
+    """``n_envs`` matches (one process each when ``subprocess``), ``2 · n_envs`` robots."""
+    if not isinstance(n_envs, int) or n_envs < 1:
+        raise ValueError(f"n_envs must be a positive integer (got {n_envs!r})")
+
+    def factory(k: int) -> Callable[[], TeamEnv]:
+        def make() -> TeamEnv:
+            _one_thread()
+            return TeamEnv(opponent=opponent, **env_kwargs)
+        return make
+
+    fns = [factory(k) for k in range(n_envs)]
+    venv: VecEnv = (SubprocVecEnv(fns, start_method=start_method) if subprocess
+                    else DummyVecEnv(fns))
+    venv.seed(seed)
+    return SharedPolicyVecEnv(venv)
+
+
+def _one_thread() -> None:
+    """A worker process uses one core: torch (if a frozen policy plays) must not spread."""
+    try:
+        import torch
+    except ImportError:  # pragma: no cover - torch comes with the train extra
+        return
+    torch.set_num_threads(1)

@@ -1,0 +1,139 @@
+"""Training runs: the config, a smoke run that saves, resumes, loads and plays, warm starts."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from agents.imitation import Demonstrations, clone_into, collect_demonstrations
+from agents.learned import load_model, read_policy_info
+from agents.team import make_team, play_match
+from agents.training import TrainConfig, build_model, train
+from agents.training_env import make_team_vec_env
+from scripts import train_strategy
+from ubot_env.match import MatchRules
+from ubot_env.soccer import UbotSoccer2v2
+
+TINY = dict(n_envs=2, n_steps=64, batch_size=128, n_epochs=1, match_s=2.0, eval_every=0,
+            checkpoint_every=256, net_arch=[16, 16])
+
+
+@pytest.mark.parametrize("bad, match", [
+    ({"algorithm": "DQN"}, "algorithm"),
+    ({"n_envs": 0}, "n_envs"),
+    ({"total_steps": 1.5}, "total_steps"),
+    ({"learning_rate": float("nan")}, "learning_rate"),
+    ({"gamma": 1.5}, "gamma"),
+    ({"reward": {"goals": 1.0}}, "unknown terms"),
+    ({"reward": {"goal": float("inf")}}, "goal"),
+    ({"prior": "champion"}, "prior"),
+    ({"curriculum": [["still", 100]]}, "curriculum"),
+    ({"batch_size": 10_000}, "batch_size"),
+    ({"imitation_matches": 2, "prior": "baseline"}, "imitation"),
+])
+def test_bad_settings_fail_at_construction_naming_them(bad, match) -> None:
+    with pytest.raises(ValueError, match=match):
+        TrainConfig(**bad)
+
+
+def test_config_reads_toml_with_overrides_and_refuses_unknown_keys(tmp_path) -> None:
+    path = tmp_path / "run.toml"
+    path.write_text('[train]\nalgorithm = "A2C"\nn_envs = 3\nreward = { goal = 5.0 }\n')
+    config = TrainConfig.from_file(path, n_envs=2)
+    assert (config.algorithm, config.n_envs, config.reward) == ("A2C", 2, {"goal": 5.0})
+    with pytest.raises(ValueError, match="unknown training settings"):
+        TrainConfig.from_dict({"learning_rat": 1e-3})
+    assert TrainConfig.from_dict(config.to_dict()) == config
+
+
+def test_curriculum_gives_opponents_by_step() -> None:
+    config = TrainConfig(curriculum=[[100, "still"], [200, "random"]], opponent="baseline")
+    assert [config.opponent_at(s) for s in (0, 99, 100, 250)] == [
+        "still", "still", "random", "baseline"]
+
+
+def test_smoke_run_saves_resumes_loads_and_plays(tmp_path) -> None:
+    out = tmp_path / "run"
+    config = TrainConfig(total_steps=512, opponent="random", seed=3, **TINY)
+    summary = train(config, out, progress_bar=False)
+    assert summary["steps"] == 512
+    for name in ("final.zip", "config.json", "summary.json"):
+        assert (out / name).is_file()
+    checkpoints = sorted((out / "checkpoints").glob("*.zip"))
+    assert len(checkpoints) == 2  # every 256 steps
+    assert list((out / "tb").glob("run_*/events*")), "TensorBoard logs"
+    info = read_policy_info(out / "final.zip")
+    assert info["algorithm"] == "PPO" and info["steps"] == 512 and info["prior"] is None
+
+    # resume from a checkpoint: the step count carries on
+    more = TrainConfig(total_steps=768, opponent="random", seed=3, **TINY)
+    resumed = train(more, out, resume=checkpoints[0], progress_bar=False)
+    assert resumed["steps"] == 768
+
+    # the policy file plays a short match as a team
+    env = UbotSoccer2v2(rules=MatchRules(duration_s=2.0))
+    result = play_match(env, make_team(str(out / "final.zip")), make_team("baseline"), seed=1)
+    assert result.match_time_s == 2.0
+
+
+def test_critic_warmup_leaves_the_actor_alone(tmp_path) -> None:
+    config = TrainConfig(total_steps=256, opponent="still", critic_warmup_rollouts=10,
+                         **TINY)
+    venv = make_team_vec_env(2, "still", subprocess=False, **config.env_kwargs())
+    before = build_model(config, venv, None).policy.state_dict()
+    venv.close()
+    train(config, tmp_path, progress_bar=False)
+    after = load_model(tmp_path / "final.zip").policy.state_dict()
+    for name, value in before.items():
+        changed = not torch.equal(value, after[name])
+        actor = name.startswith(("action_net", "mlp_extractor.policy_net", "log_std"))
+        if actor:
+            assert not changed, f"{name} moved during the critic warm-up"
+    assert any(not torch.equal(before[n], after[n]) for n in before if n.startswith("value_net"))
+
+
+def test_behaviour_cloning_fits_the_baselines_actions(tmp_path) -> None:
+    demos = collect_demonstrations(1, seed=2, duration_s=3.0, workers=1)
+    assert len(demos) == 4 * 30  # four robots, 30 decisions
+    assert np.all(np.abs(demos.actions) <= 1)
+    demos.save(tmp_path / "demos.npz")
+    again = Demonstrations.load(tmp_path / "demos.npz")
+    np.testing.assert_array_equal(again.observations, demos.observations)
+    config = TrainConfig(**TINY)
+    venv = make_team_vec_env(1, "still", subprocess=False, **config.env_kwargs())
+    model = build_model(config, venv, None)
+    venv.close()
+    losses = []
+    clone_into(model.policy, demos, epochs=30, batch_size=32, learning_rate=3e-3, validation=0.0,
+               progress=lambda e, n, train_loss, val: losses.append(train_loss))
+    assert losses[-1] < 0.5 * losses[0]
+
+
+def test_dagger_labels_the_learners_states(tmp_path) -> None:
+    config = TrainConfig(**TINY)
+    venv = make_team_vec_env(1, "still", subprocess=False, **config.env_kwargs())
+    model = build_model(config, venv, None)
+    venv.close()
+    from agents.learned import save_policy
+
+    path = save_policy(model, tmp_path / "learner.zip", **config.policy_info())
+    demos = collect_demonstrations(1, seed=2, duration_s=2.0, workers=1, learner=str(path))
+    assert len(demos) == 4 * 20
+    with pytest.raises(ValueError, match="beta"):
+        collect_demonstrations(1, beta=2.0)
+
+
+def test_train_strategy_script_runs_from_flags_and_a_file(tmp_path) -> None:
+    config = tmp_path / "c.toml"
+    config.write_text("[train]\nn_envs = 2\nn_steps = 64\nbatch_size = 128\nn_epochs = 1\n"
+                      "match_s = 2.0\nnet_arch = [8]\ncheckpoint_every = 0\n")
+    summary = train_strategy.main(["--config", str(config), "--out", str(tmp_path / "o"),
+                                   "--total-steps", "256", "--opponent", "still",
+                                   "--eval-every", "0", "--set", "ent_coef=0.01",
+                                   "--no-progress"])
+    assert summary["steps"] == 256
+    saved = json.loads((tmp_path / "o" / "config.json").read_text())
+    assert saved["ent_coef"] == 0.01 and saved["opponent"] == "still"
+    with pytest.raises(SystemExit):
+        train_strategy.main(["--set", "novalue"])

@@ -1,0 +1,150 @@
+"""The SB3 adapter: TeamEnv (gymnasium), SharedPolicyVecEnv (one robot per slot), residuals."""
+
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from agents.learned import LearnedTeam, save_policy
+from agents.team import StillTeam, make_team, play_match
+from agents.training import TrainConfig, build_model
+from agents.training_env import (
+    ObservationScaler,
+    ResidualPrior,
+    SharedPolicyVecEnv,
+    TeamEnv,
+    make_team_vec_env,
+)
+from ubot_env.match import MatchRules
+from ubot_env.observation import OBS_SIZE
+from ubot_env.rewards import REWARD_TERMS
+from ubot_env.soccer import UbotSoccer2v2
+
+SHORT = MatchRules(duration_s=1.0)
+
+
+@pytest.mark.parametrize("prior", [None, "baseline"])
+def test_team_env_passes_gymnasium_and_sb3_checks(prior) -> None:
+    env = TeamEnv("still", prior=prior, rules=SHORT)
+    check_env(env, skip_render_check=True)
+    sb3_check_env(TeamEnv("still", prior=prior, rules=SHORT), warn=False)
+    features = OBS_SIZE + (6 if prior else 0)
+    assert env.observation_space.shape == (2, features)
+    assert env.action_space.shape == (2, 6)
+
+
+def test_team_env_plays_the_drawn_colour_and_reports_both_robots() -> None:
+    env = TeamEnv(StillTeam(), rules=SHORT)
+    teams = set()
+    for seed in range(6):
+        obs, info = env.reset(seed=seed)
+        teams.add(info["team"])
+        assert obs.shape == (2, OBS_SIZE) and np.all(np.isfinite(obs))
+        obs, reward, terminated, truncated, info = env.step(np.zeros((2, 6)))
+        assert info["reward_terms"].shape == (2, len(REWARD_TERMS))
+        assert reward == pytest.approx(info["agent_rewards"].mean())
+    assert teams == {"blue", "yellow"}
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(6))
+
+
+def test_team_env_observations_are_the_match_observations_scaled() -> None:
+    env = TeamEnv("still", team="yellow", rules=SHORT)
+    obs, _ = env.reset(seed=3)
+    raw = env.match._observations()
+    scaler = ObservationScaler(env.match.field)
+    np.testing.assert_array_equal(obs, np.stack([scaler(raw["yellow_0"]), scaler(raw["yellow_1"])]))
+    assert np.abs(obs).max() <= 1.0 + 1e-6  # still robots and a ball at rest stay in range
+
+
+def test_a_new_opponent_takes_over_at_the_next_reset() -> None:
+    env = TeamEnv("still", rules=SHORT)
+    env.reset(seed=0)
+    env.set_opponent("random")
+    assert isinstance(env.opponent, StillTeam)
+    env.reset(seed=1)
+    assert type(env.opponent).__name__ == "RandomTeam"
+    with pytest.raises(TypeError, match="opponent"):
+        env.set_opponent(42)
+
+
+def test_shared_vec_env_splits_teams_into_robots_and_episode_ends() -> None:
+    venv = SharedPolicyVecEnv(DummyVecEnv([lambda: TeamEnv("still", rules=SHORT)] * 2))
+    assert venv.num_envs == 4 and venv.observation_space.shape == (OBS_SIZE,)
+    venv.seed(5)
+    obs = venv.reset()
+    assert obs.shape == (4, OBS_SIZE) and len(venv.reset_infos) == 4
+    for _ in range(10):  # 1 s of match = 10 decisions
+        obs, rewards, dones, infos = venv.step(np.zeros((4, 6)))
+        assert [i["robot"] for i in infos] == [0, 1, 0, 1]
+        assert dones[0] == dones[1] and dones[2] == dones[3]
+    assert dones.all(), "a 1 s match ends after 10 decisions"
+    for r, info in enumerate(infos):
+        assert info["terminal_observation"].shape == (OBS_SIZE,)
+        assert info["TimeLimit.truncated"] is True
+        assert info["reward_terms"].shape == (len(REWARD_TERMS),)
+        # the terminal observation is that robot's own row, the new obs the next episode's
+        assert not np.array_equal(info["terminal_observation"], obs[r])
+    venv.close()
+
+
+def test_shared_vec_env_rewards_are_per_robot() -> None:
+    venv = SharedPolicyVecEnv(DummyVecEnv([lambda: TeamEnv("still", rules=SHORT)]))
+    venv.seed(2)
+    venv.reset()
+    rng = np.random.default_rng(0)
+    seen_different = False
+    for _ in range(9):
+        _, rewards, _, infos = venv.step(rng.uniform(-1, 1, (2, 6)))
+        weights = np.array([10.0, 1.0, 0.2, 0.2, 0.01])
+        for r in range(2):
+            assert rewards[r] == pytest.approx(float(infos[r]["reward_terms"] @ weights), abs=1e-5)
+        seen_different |= rewards[0] != rewards[1]
+    assert seen_different, "robot_to_ball and energy differ between the robots"
+
+
+def test_subprocess_vec_env_matches_in_process_vec_env() -> None:
+    def run(subprocess: bool) -> np.ndarray:
+        venv = make_team_vec_env(2, "baseline", seed=11, subprocess=subprocess, rules=SHORT)
+        out = [venv.reset()]
+        rng = np.random.default_rng(1)
+        for _ in range(6):
+            out.append(venv.step(rng.uniform(-1, 1, (4, 6)))[0])
+        venv.close()
+        return np.array(out)
+
+    np.testing.assert_array_equal(run(True), run(False))
+
+
+def test_residual_prior_validates_and_clips() -> None:
+    with pytest.raises(ValueError, match="prior"):
+        ResidualPrior("nobody")
+    with pytest.raises(ValueError, match="residual_scale"):
+        ResidualPrior("baseline", (0.1, 0.1))
+    prior = ResidualPrior("baseline", (0.5,) * 6)
+    prior._last = np.array([[0.9] * 6, [-0.9] * 6])
+    np.testing.assert_allclose(prior.apply(np.ones((2, 6)) * 5), [[1.0] * 6, [-0.4] * 6])
+
+
+def test_a_zero_residual_plays_exactly_the_baseline(tmp_path) -> None:
+    """The residual head starts at zero, so the untrained policy is the baseline itself."""
+    config = TrainConfig(prior="baseline", n_envs=1, n_steps=64, batch_size=64)
+    venv = make_team_vec_env(1, "still", subprocess=False, **config.env_kwargs())
+    model = build_model(config, venv, None)
+    path = save_policy(model, tmp_path / "zero.zip", **config.policy_info())
+    venv.close()
+    rules = MatchRules(duration_s=6.0)
+    envs = [UbotSoccer2v2(rules=rules), UbotSoccer2v2(rules=rules)]
+    learned = play_match(envs[0], LearnedTeam(path), make_team("baseline"), seed=4)
+    scripted = play_match(envs[1], make_team("baseline"), make_team("baseline"), seed=4)
+    assert learned.score == scripted.score
+    np.testing.assert_array_equal(envs[0].state(), envs[1].state())
+    assert np.abs(envs[0].state()[:2]).max() > 0  # something happened
+
+
+def test_make_team_takes_policy_files(tmp_path) -> None:
+    with pytest.raises(FileNotFoundError, match="no policy file"):
+        make_team(str(tmp_path / "missing.zip"))
+    with pytest.raises(ValueError, match="policy file"):
+        make_team("champion")
