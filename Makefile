@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
-EXTRAS ?= train,tune,render,field,dev
+EXTRAS ?= train,tune,render,field,scale,dev
 
 .PHONY: demo paper physics-demo test test-slow test-all lint bench proto clean
 

@@ -59,6 +59,19 @@ def load_model(path: str | Path, device: str = "cpu") -> Any:
     return algorithms[name].load(path, device=device)
 
 
+def check_match_fits(info: dict, spec: TeamSpec, path: str | Path) -> None:
+    """Refuse a match that reads actions otherwise than the policy at ``path`` was trained
+    for (relative or absolute targets, decision period), naming the difference."""
+    wants_relative = bool(info.get("relative_targets", False))
+    if spec.codec.relative != wants_relative:
+        raise ValueError(f"{path} was trained with relative_targets={wants_relative}, "
+                         f"but this match reads targets with relative={spec.codec.relative}")
+    trained_s = info.get("decision_s")
+    if trained_s is not None and abs(trained_s - spec.decision_s) > 1e-9:
+        raise ValueError(f"{path} was trained to decide every {trained_s} s; this match "
+                         f"decides every {spec.decision_s} s")
+
+
 class LearnedTeam:
     """Plays a policy file: both robots through the shared network, deterministic by default."""
 
@@ -77,14 +90,7 @@ class LearnedTeam:
     def reset(self, spec: TeamSpec, seed: int | None = None) -> None:
         from agents.training_env import ObservationScaler
 
-        wants_relative = bool(self.info.get("relative_targets", False))
-        if spec.codec.relative != wants_relative:
-            raise ValueError(f"{self.path} was trained with relative_targets={wants_relative}, "
-                             f"but this match reads targets with relative={spec.codec.relative}")
-        trained_s = self.info.get("decision_s")
-        if trained_s is not None and abs(trained_s - spec.decision_s) > 1e-9:
-            raise ValueError(f"{self.path} was trained to decide every {trained_s} s; this match "
-                             f"decides every {spec.decision_s} s")
+        check_match_fits(self.info, spec, self.path)
         self.spec = spec
         self.scaler = ObservationScaler(spec.field)
         self.prior = None

@@ -156,10 +156,22 @@ def match_team(spec: str, role: str) -> TeamPolicy:
     if spec in TEAM_NAMES:
         return make_team(spec)
     try:
-        status = os.stat(spec)
+        stamp = _stamp(spec)
     except OSError:
         return make_team(spec)  # make_team says what is wrong with it
-    return _loaded_policy(spec, role, (status.st_mtime_ns, status.st_size))
+    return _loaded_policy(spec, role, stamp)
+
+
+def _stamp(spec: str) -> tuple[int, int]:
+    """(mtime, size) of a policy file; of a policy folder (an RLlib checkpoint), the newest
+    mtime and the total size of the files in it, so a checkpoint saved again loads again."""
+    status = os.stat(spec)
+    if not os.path.isdir(spec):
+        return status.st_mtime_ns, status.st_size
+    files = [os.stat(os.path.join(root, name)) for root, _, names in os.walk(spec)
+             for name in names]
+    return (max([status.st_mtime_ns, *(f.st_mtime_ns for f in files)]),
+            sum(f.st_size for f in files))
 
 
 def play_evaluation_match(config: EvaluationConfig, index: int,

@@ -135,9 +135,14 @@ TEAM_NAMES = ("baseline", "still", "random")
 
 def make_team(name: str) -> TeamPolicy:
     """A team policy by name: ``baseline`` (scripted), ``still``, ``random``, or the path of a
-    trained policy file (an SB3 ``.zip`` saved by ``agents.learned.save_policy``)."""
+    trained policy file (an SB3 ``.zip`` saved by ``agents.learned.save_policy``), or an RLlib
+    checkpoint folder (``agents.rllib_team.RllibTeam``)."""
     if not isinstance(name, str):
         raise TypeError(f"a team is named by a string (got {type(name).__name__})")
+    if os.path.isfile(os.path.join(name, "rllib_checkpoint.json")):  # RLlib's (scale extra)
+        from agents.rllib_team import RllibTeam
+
+        return RllibTeam(name)
     if name.endswith(".zip") or "/" in name or os.sep in name:
         from agents.learned import LearnedTeam
 
