@@ -1,5 +1,5 @@
 # Two commands do all set-up on a fresh clone:
-#   make demo   runs the main job: a 2v2 match, baseline vs baseline (creates .venv on first use)
+#   make demo   runs the main job: a 2v2 match, the trained policy vs the baseline (creates .venv on first use)
 #   make test   runs the test suite (creates .venv on first use)
 PYTHON ?= python3
 VENV   ?= .venv

@@ -18,6 +18,8 @@ import numpy as np
 from agents.team import Actions, Observations, TeamSpec
 
 POLICY_INFO_KEY = "ubot_policy_info"
+# The policy shipped in the repo (docs/training.md says how it was made); make_team("trained")
+SHIPPED_POLICY = Path(__file__).resolve().parent / "policies" / "residual_ppo.zip"
 
 
 def _algorithms() -> dict[str, Any]:

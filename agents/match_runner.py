@@ -153,7 +153,11 @@ def _loaded_policy(spec: str, role: str, stamp: tuple[int, int]) -> TeamPolicy:
 def match_team(spec: str, role: str) -> TeamPolicy:
     """The team for ``spec`` in one match: a policy file's from this process's cache, a
     scripted one (``baseline``, ``still``, ``random``) made fresh. ``play_match`` resets it."""
-    if spec in TEAM_NAMES:
+    if spec == "trained":  # the shipped policy file: cached like any other
+        from agents.learned import SHIPPED_POLICY
+
+        spec = str(SHIPPED_POLICY)
+    elif spec in TEAM_NAMES:
         return make_team(spec)
     try:
         stamp = _stamp(spec)

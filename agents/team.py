@@ -130,11 +130,12 @@ def play_match(env: UbotSoccer2v2, blue: TeamPolicy, yellow: TeamPolicy, seed: i
     return MatchResult(seed, env.score, infos["blue_0"]["match_time_s"], events)
 
 
-TEAM_NAMES = ("baseline", "still", "random")
+TEAM_NAMES = ("baseline", "trained", "still", "random")
 
 
 def make_team(name: str) -> TeamPolicy:
-    """A team policy by name: ``baseline`` (scripted), ``still``, ``random``, or the path of a
+    """A team policy by name: ``baseline`` (scripted), ``trained`` (the policy shipped in
+    ``agents/policies/``, PPO on the baseline), ``still``, ``random``, or the path of a
     trained policy file (an SB3 ``.zip`` saved by ``agents.learned.save_policy``), or an RLlib
     checkpoint folder (``agents.rllib_team.RllibTeam``)."""
     if not isinstance(name, str):
@@ -149,6 +150,10 @@ def make_team(name: str) -> TeamPolicy:
         if not os.path.isfile(name):
             raise FileNotFoundError(f"team {name!r}: no policy file there")
         return LearnedTeam(name)
+    if name == "trained":
+        from agents.learned import SHIPPED_POLICY, LearnedTeam
+
+        return LearnedTeam(SHIPPED_POLICY)
     if name == "baseline":
         from agents.baseline import BaselineTeam
 

@@ -1,6 +1,6 @@
 """Play a 2v2 U-bot match between two team policies; live score, a video at the end.
 
-    python -m scripts.play                              # baseline vs baseline, 120 s, seed 0
+    python -m scripts.play                              # trained vs baseline, 120 s, seed 0
     python -m scripts.play --yellow still --seed 3 --vision lab --duration 60
     python -m scripts.play --headless --video out/match.gif
 
@@ -34,8 +34,10 @@ def _has_display() -> bool:
 
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    teams = f"{', '.join(TEAM_NAMES)} or a trained policy file (.zip)"
-    parser.add_argument("--blue", default="baseline", help=f"blue's policy: {teams}")
+    teams = (f"{', '.join(TEAM_NAMES)}, a trained policy file (.zip) or an RLlib checkpoint "
+             f"folder")
+    parser.add_argument("--blue", default="trained",
+                        help=f"blue's policy: {teams} (default: the shipped trained policy)")
     parser.add_argument("--yellow", default="baseline", help=f"yellow's policy: {teams}")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--vision", default="ssl", choices=sorted(VISION_PROFILES),

@@ -1,0 +1,53 @@
+"""The trained policy shipped in the repo loads, plays, and is what its docs say it is."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agents.learned import SHIPPED_POLICY, LearnedTeam, read_policy_info
+from agents.match_runner import EvaluationConfig, evaluate
+from agents.team import TeamSpec, make_team, play_match
+from ubot_env.match import MatchRules
+from ubot_env.soccer import UbotSoccer2v2
+
+SHIPPED = Path(__file__).resolve().parents[2] / "agents" / "policies" / "residual_ppo.zip"
+
+
+def test_shipped_policy_records_how_it_was_made() -> None:
+    info = read_policy_info(SHIPPED)
+    assert info["algorithm"] == "PPO" and info["prior"] == "baseline"
+    assert info["steps"] >= 1_000_000 and info["wall_s"] > 0
+    assert info["trained_with"]["opponent"] == "baseline"
+
+
+def test_shipped_policy_plays_a_short_match_as_either_colour() -> None:
+    assert SHIPPED == SHIPPED_POLICY
+    for colour in ("blue", "yellow"):
+        env = UbotSoccer2v2(rules=MatchRules(duration_s=5.0))
+        team = make_team("trained")
+        assert isinstance(team, LearnedTeam)
+        teams = (team, make_team("baseline"))
+        blue, yellow = teams if colour == "blue" else teams[::-1]
+        result = play_match(env, blue, yellow, seed=3)
+        assert result.match_time_s == 5.0
+
+
+def test_shipped_policy_departs_from_the_baseline() -> None:
+    """It has learned something: its commands are not the baseline's (a fresh match)."""
+    env = UbotSoccer2v2(rules=MatchRules(duration_s=5.0))
+    obs, _ = env.reset(seed=0)
+    learned, scripted = make_team(str(SHIPPED)), make_team("baseline")
+    learned.reset(TeamSpec.of(env, "blue"), 0)
+    scripted.reset(TeamSpec.of(env, "blue"), 0)
+    mine = {a: o for a, o in obs.items() if a.startswith("blue")}
+    ours, theirs = learned.act(mine), scripted.act(mine)
+    assert any(not np.array_equal(ours[a], theirs[a]) for a in mine)
+
+
+@pytest.mark.slow
+def test_shipped_policy_beats_the_baseline_over_200_matches() -> None:
+    """The README's bar, replayed: the same 200 paired-seed matches give the same table."""
+    run = evaluate(EvaluationConfig(policy=str(SHIPPED), opponent="baseline", matches=200),
+                   workers=2)
+    assert run.summary.beats_opponent, run.summary.to_dict()
