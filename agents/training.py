@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from stable_baselines3.common import callbacks as cb
 
 from agents.learned import POLICY_INFO_KEY, load_model, save_policy
 from agents.training_env import PRIORS, RESIDUAL_SCALE, make_team_vec_env
@@ -181,15 +182,8 @@ class TrainConfig:
 
 
 # --- callbacks -----------------------------------------------------------------------------
-def _callbacks_module():
-    from stable_baselines3.common import callbacks
-
-    return callbacks
-
-
 def make_callbacks(config: TrainConfig, out: Path, start_step: int = 0) -> list:
     """The run's SB3 callbacks (reward terms, warm-up, opponents, evaluation, checkpoints)."""
-    cb = _callbacks_module()
 
     class RewardTerms(cb.BaseCallback):
         """Reward terms (mean per robot-step), goals and match results to TensorBoard."""
@@ -417,8 +411,11 @@ def train(config: TrainConfig, out: str | Path, resume: str | Path | None = None
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.json").write_text(json.dumps(config.to_dict(), indent=1))
-    env = make_team_vec_env(config.n_envs, opponent=config.opponent_at(0), seed=config.seed,
-                            **config.env_kwargs())
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    # VecMonitor: SB3's own episode return and length per robot (rollout/ep_rew_mean)
+    env = VecMonitor(make_team_vec_env(config.n_envs, opponent=config.opponent_at(0),
+                                       seed=config.seed, **config.env_kwargs()))
     start = time.perf_counter()
     try:
         if resume is not None:

@@ -183,7 +183,7 @@ class TeamEnv(gymnasium.Env):
             self.residual.reset(TeamSpec.of(self.match, self.team), int(
                 self.np_random.integers(2**31)))
         self._observations = observations
-        info = self._info(infos, np.zeros(2), None)
+        info = self._info(infos, np.zeros(2))
         return self._own(observations), info
 
     def step(self, action: Any):
@@ -206,11 +206,11 @@ class TeamEnv(gymnasium.Env):
         self._observations = observations
         me = self.agents
         agent_rewards = np.array([rewards[a] for a in me])
-        info = self._info(infos, agent_rewards, infos[me[0]])
+        info = self._info(infos, agent_rewards)
         return (self._own(observations), float(agent_rewards.mean()), bool(terminated[me[0]]),
                 bool(truncated[me[0]]), info)
 
-    def _info(self, infos: dict, agent_rewards: np.ndarray, first: dict | None) -> dict:
+    def _info(self, infos: dict, agent_rewards: np.ndarray) -> dict:
         me = self.agents
         terms = np.array([[infos[a]["reward_terms"][t] for t in REWARD_TERMS] for a in me])
         blue, yellow = infos[me[0]]["score"]
@@ -356,13 +356,11 @@ def make_team_vec_env(n_envs: int, opponent: OpponentSpec = "baseline", seed: in
     if not isinstance(n_envs, int) or n_envs < 1:
         raise ValueError(f"n_envs must be a positive integer (got {n_envs!r})")
 
-    def factory(k: int) -> Callable[[], TeamEnv]:
-        def make() -> TeamEnv:
-            _one_thread()
-            return TeamEnv(opponent=opponent, **env_kwargs)
-        return make
+    def make() -> TeamEnv:
+        _one_thread()
+        return TeamEnv(opponent=opponent, **env_kwargs)
 
-    fns = [factory(k) for k in range(n_envs)]
+    fns = [make] * n_envs
     venv: VecEnv = (SubprocVecEnv(fns, start_method=start_method) if subprocess
                     else DummyVecEnv(fns))
     venv.seed(seed)
