@@ -41,10 +41,8 @@ lint: $(STAMP)
 	$(PY) -m ruff check .
 
 bench: $(STAMP)
-	$(PY) -m scripts.bench_physics
+	$(PY) -m scripts.bench --json out/bench.json
 	$(PY) -m scripts.bench_firmware
-	$(PY) -m scripts.bench_arena
-	$(PY) -m scripts.bench_env
 
 # The SSL-Vision messages' Python module from our .proto (grpcio-tools' protoc, in the dev
 # extra); the result is committed, and a test checks it matches.

@@ -1,0 +1,181 @@
+"""One benchmark of the whole stack, bare physics to PPO training, in one run; table and JSON.
+
+    python -m scripts.bench                      # 30 s of match per row, best of 3
+    python -m scripts.bench --seconds 10 --repeats 1 --json out/bench.json
+
+On one core, each as µs per 20 ms tick, real-time factor and ratio to bare
+pymunk stepping the same bodies:
+
+* bare pymunk; the plant (drives, dribblers, ball); plant + four firmwares with
+  links and vision (``Arena``); the full 2v2 env with baseline actions; the env
+  with random actions;
+* PPO training (SB3, one match in process, one torch thread): robot-decisions
+  per second, rollouts and updates together.
+
+Then, over both cores: SB3 ``SubprocVecEnv`` scaling (1 and 2 match processes,
+random actions), env ``reset`` time, and a pyinstrument profile of the env
+step with baseline actions (``--profile``, an HTML file, the top of it printed).
+Goals (issue 8): the full stack ≥ 100× real time on one core; PPO ≥ 3000
+robot-decisions/s over both cores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from scripts.bench_arena import bench_arena, target_table
+from scripts.bench_env import bench_env
+from scripts.bench_physics import _duty_table, bench_bare, bench_plant
+from scripts.bench_table import (
+    TIMING_COLUMNS,
+    add_ratios,
+    best_us_per_tick,
+    print_table,
+    report_goal,
+    write_json,
+)
+
+TICK_S = 0.020  # s; the firmware period (paper Sec. 3.3)
+DECISION_S = 0.100  # s; the env's default decision (5 ticks)
+GOAL_STACK_RTF = 100.0
+GOAL_PPO_DECISIONS = 3000.0
+
+
+def bench_ppo(decisions: int) -> float:
+    """Robot-decisions per second of SB3 PPO training on one match in this process."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from agents.training_env import SharedPolicyVecEnv, TeamEnv
+
+    torch.set_num_threads(1)
+    env = SharedPolicyVecEnv(DummyVecEnv([lambda: TeamEnv("baseline")]))
+    model = PPO("MlpPolicy", env, n_steps=512, batch_size=512, n_epochs=5, device="cpu",
+                seed=0, policy_kwargs={"net_arch": [256, 256]})
+    model.learn(1024)  # warm up: imports, first compile
+    start = time.perf_counter()
+    model.learn(decisions, reset_num_timesteps=False)
+    wall = time.perf_counter() - start
+    env.close()
+    return decisions / wall
+
+
+def bench_vec_scaling(n_envs: int, steps: int) -> float:
+    """Env steps per second of ``n_envs`` match processes (SubprocVecEnv), random actions."""
+    from agents.training_env import make_team_vec_env
+
+    venv = make_team_vec_env(n_envs, "random", seed=0, subprocess=True)
+    venv.reset()
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (steps, venv.num_envs, 6))
+    for k in range(10):
+        venv.step(actions[k])
+    start = time.perf_counter()
+    for k in range(steps):
+        venv.step(actions[k])
+    wall = time.perf_counter() - start
+    venv.close()
+    return steps * n_envs / wall
+
+
+def bench_reset(resets: int) -> float:
+    """Mean wall seconds of ``UbotSoccer2v2.reset`` (a fresh world, the warm-up ticks)."""
+    from ubot_env.soccer import UbotSoccer2v2
+
+    env = UbotSoccer2v2()
+    env.reset(seed=0)
+    start = time.perf_counter()
+    for seed in range(resets):
+        env.reset(seed=seed)
+    return (time.perf_counter() - start) / resets
+
+
+def profile_env(seconds: float, path: Path) -> str:
+    """A pyinstrument profile of a baseline match's env steps; HTML to ``path``."""
+    from pyinstrument import Profiler
+
+    profiler = Profiler(interval=0.0005)
+    profiler.start()
+    bench_env(seconds, "baseline", "baseline", 1, "ssl")
+    profiler.stop()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(profiler.output_html())
+    return profiler.output_text(unicode=False, color=False)
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=30.0, help="match time per row")
+    parser.add_argument("--repeats", type=int, default=3, help="best of this many runs")
+    parser.add_argument("--ppo-decisions", type=int, default=8192,
+                        help="robot-decisions of PPO training to time")
+    parser.add_argument("--vec-steps", type=int, default=300,
+                        help="env steps per match process in the scaling test")
+    parser.add_argument("--profile", type=Path, default=Path("out/bench_profile.html"))
+    parser.add_argument("--no-profile", action="store_true")
+    parser.add_argument("--json", type=Path, help="also write the figures here")
+    args = parser.parse_args(argv)
+    if args.seconds <= 0 or args.repeats < 1:
+        parser.error("--seconds must be > 0 and --repeats >= 1")
+
+    ticks = int(args.seconds / TICK_S)
+    duties = _duty_table(ticks)
+    targets = target_table(ticks)
+    bench_plant(50, duties)  # compile the plant's kernel and warm up
+    bench_env(2.0, "baseline", "baseline", 0, "ssl")
+
+    def env_row(blue: str, yellow: str) -> dict:
+        runs = [bench_env(args.seconds, blue, yellow, seed, "ssl")
+                for seed in range(args.repeats)]
+        wall, steps = min(runs)
+        return {"us_per_tick": wall / ticks * 1e6, "env_steps_per_s": steps / wall}
+
+    rows: dict[str, dict] = {
+        "bare pymunk": {"us_per_tick": best_us_per_tick(lambda: bench_bare(ticks), ticks,
+                                                        args.repeats)},
+        "plant": {"us_per_tick": best_us_per_tick(lambda: bench_plant(ticks, duties), ticks,
+                                                  args.repeats)},
+        "plant + 4 firmwares (Arena)": {"us_per_tick": best_us_per_tick(
+            lambda: bench_arena(ticks, targets), ticks, args.repeats)},
+        "2v2 env, baseline actions": env_row("baseline", "baseline"),
+        "2v2 env, random actions": env_row("random", "random"),
+    }
+    ppo = bench_ppo(args.ppo_decisions)
+    # a decision is 5 ticks of one robot's match, shared by two robots: per tick of the match
+    rows["PPO training (1 match)"] = {"us_per_tick": 1e6 / ppo * 2 * TICK_S / DECISION_S,
+                                      "decisions_per_s": ppo}
+    add_ratios(rows, TICK_S, {"ratio_to_bare": "bare pymunk"})
+    print(f"one core, {args.seconds:.0f} s of match per row, best of {args.repeats}, ssl vision")
+    print_table(rows, (*TIMING_COLUMNS, ("env steps/s", "env_steps_per_s", ".0f"),
+                       ("decisions/s", "decisions_per_s", ".0f")), name_width=30)
+
+    one, two = (bench_vec_scaling(n, args.vec_steps) for n in (1, 2))
+    reset_s = bench_reset(5)
+    extra = {"vec_env_steps_per_s_1": one, "vec_env_steps_per_s_2": two,
+             "vec_scaling": two / one, "reset_ms": reset_s * 1e3,
+             "ppo_decisions_per_s_one_core": ppo}
+    print(f"SB3 SubprocVecEnv, random actions: 1 process {one:.0f} env steps/s, "
+          f"2 processes {two:.0f} ({two / one:.2f}×)")
+    print(f"env reset: {reset_s * 1e3:.1f} ms")
+    report_goal("full 2v2 stack (baseline actions)",
+                rows["2v2 env, baseline actions"]["real_time_factor"], GOAL_STACK_RTF)
+    best_two_cores = ppo * min(2.0, two / one)
+    print(f"PPO over both cores (one core's rate × the vec-env scaling): "
+          f"~{best_two_cores:.0f} robot-decisions/s (goal ≥ {GOAL_PPO_DECISIONS:.0f})")
+    if not args.no_profile:
+        text = profile_env(min(args.seconds, 10.0), args.profile)
+        lines = text.splitlines()
+        first = next((i for i, line in enumerate(lines) if "UbotSoccer2v2.step" in line), 0)
+        print(f"profile of the env step (all of it: {args.profile}):")
+        print("\n".join(lines[first:first + 30]))
+    write_json(args.json, {**rows, "both_cores": extra})
+    return {"rows": rows, **extra}
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,26 @@
+"""scripts/bench.py, the one benchmark of the stack: it runs end to end on tiny sizes."""
+
+import json
+
+import pytest
+
+from scripts import bench
+
+
+@pytest.mark.slow
+def test_bench_prints_every_row_and_writes_json_and_a_profile(tmp_path, capsys) -> None:
+    out = bench.main(["--seconds", "1", "--repeats", "1", "--ppo-decisions", "1024",
+                      "--vec-steps", "20", "--profile", str(tmp_path / "p.html"),
+                      "--json", str(tmp_path / "b.json")])
+    rows = out["rows"]
+    assert list(rows) == ["bare pymunk", "plant", "plant + 4 firmwares (Arena)",
+                          "2v2 env, baseline actions", "2v2 env, random actions",
+                          "PPO training (1 match)"]
+    for row in rows.values():
+        assert row["us_per_tick"] > 0 and row["ratio_to_bare"] >= 0.5
+    assert out["vec_env_steps_per_s_2"] > 0 and out["reset_ms"] > 0
+    saved = json.loads((tmp_path / "b.json").read_text())
+    assert saved["both_cores"]["vec_scaling"] == pytest.approx(out["vec_scaling"])
+    assert (tmp_path / "p.html").stat().st_size > 1000
+    printed = capsys.readouterr().out
+    assert "UbotSoccer2v2.step" in printed and "goal: full 2v2 stack" in printed
