@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("grpc_tools")
+pytest.importorskip("grpc_tools", reason="protoc comes with grpcio-tools, in the dev extra")
 
 FIELDLINK = Path(__file__).resolve().parents[2] / "fieldlink"
 PROTO = "ssl_vision_wrapper.proto"

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("atheris")
+pytest.importorskip("atheris", reason="atheris is in the dev extra (cp311 manylinux wheels only)")
 
 TARGET = Path(__file__).with_name("fuzz_protocol.py")
 

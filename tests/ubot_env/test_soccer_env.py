@@ -337,7 +337,7 @@ def test_rgb_array_render_is_the_field_to_scale() -> None:
 
 
 def test_human_render_opens_a_window(monkeypatch) -> None:
-    pytest.importorskip("pygame")
+    pytest.importorskip("pygame", reason="the human render mode needs the render extra")
     monkeypatch.setitem(os.environ, "SDL_VIDEODRIVER", "dummy")
     e = UbotSoccer2v2(render_mode="human", rules=SHORT)
     e.reset(seed=0)
