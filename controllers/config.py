@@ -10,10 +10,8 @@ import json
 import math
 import os
 import types
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
-
-from controllers.pid import PidGains
 
 # The six loops of Fig. 6: three wheel-speed loops, then world-frame x, y and heading.
 LOOP_NAMES = ("w1", "w2", "w3", "x", "y", "th")
@@ -51,6 +49,34 @@ def _check_positive(owner: object, *names: str) -> None:
             raise _fail(owner, name, "must be a number", value)
         if not (math.isfinite(value) and value > 0.0):
             raise _fail(owner, name, "must be finite and > 0", value)
+
+
+
+@dataclass(frozen=True, slots=True)
+class PidGains:
+    """Gains and limits of one PID loop; units follow the loop (error unit -> output unit).
+
+    Output u = kff*setpoint + kp*e + I + kd*D, where I integrates ki*e and D is the
+    first-order filtered derivative of the measurement (no kick on set-point steps).
+    """
+
+    kp: float  # output per error unit
+    ki: float = 0.0  # output per (error unit * s)
+    kd: float = 0.0  # output per (error unit / s)
+    tf: float = 0.0  # s; time constant of the derivative's low-pass filter (0 = unfiltered)
+    output_limit: float = 1.0  # |u| never exceeds this (output unit)
+    integrator_limit: float = 1.0  # |I| never exceeds this (output unit)
+    kff: float = 0.0  # output per set-point unit; feed-forward (wheel loops: duty per m/s)
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ValueError(f"PidGains.{f.name} must be a number, got {value!r}")
+            if not math.isfinite(value) or value < 0.0:
+                raise ValueError(f"PidGains.{f.name} must be finite and >= 0, got {value!r}")
+        if self.output_limit <= 0.0:
+            raise ValueError(f"PidGains.output_limit must be > 0, got {self.output_limit!r}")
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,7 @@ from controllers.config import TASK_NAMES, WHEEL_LOOPS, FirmwareConfig
 from controllers.fusion import VisionDelayLog
 from controllers.hal import Hal
 from controllers.kinematics import wrap_angle
-from controllers.link import FrameParser
+from controllers.link import FrameParser, RobotFrame
 from controllers.motion import PositionController
 from controllers.odometry import DeadReckoning, WheelSpeedMeter
 from controllers.packets import (
@@ -107,7 +107,7 @@ class Firmware:
         self._parser = FrameParser.for_robot()
         self._tuning = OnlineTuning(self._pids, cfg)
         self._pending_vision: list[tuple[int, float, float, float]] = []
-        self._inbox: list[tuple[int, object]] = []  # (arrival ms, frame) until Process Command
+        self._inbox: list[tuple[int, RobotFrame]] = []  # (arrival ms, frame) until Process Command
         self._x, self._y, self._theta = x0, y0, wrap_angle(theta0)  # fused pose
         # With no command the robot holds its boot pose.
         self._target_x, self._target_y, self._target_theta = x0, y0, theta0
@@ -247,7 +247,7 @@ class Firmware:
         inbox = self._inbox
         if inbox:
             for arrived_ms, frame in inbox:
-                if type(frame) is CommandPacket:
+                if isinstance(frame, CommandPacket):
                     self._apply_command(frame, arrived_ms)
                 else:
                     self._handle_tuning_request(frame)

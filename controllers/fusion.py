@@ -166,7 +166,8 @@ class VisionDelayLog:
             if self._initialised or not self._size:
                 self.ignored[TOO_OLD] += 1
                 return TOO_OLD
-            logged = self.oldest()
+            i = (self._head - self._size + 1) % self._capacity
+            logged = (self._x[i], self._y[i], self._theta[i])  # the oldest entry
         ox, oy, otheta = logged
         # Sec. 3.2: fuse at the past time. C = V * O(tc)^-1.
         turn = theta - otheta

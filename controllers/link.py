@@ -138,7 +138,7 @@ class FrameParser:
                 del buffer[:1]
                 continue
             try:
-                frames.append(kind.decode(buffer[:end]))
+                frames.append(kind.decode(bytes(buffer[:end])))
             except PacketError as error:
                 self._drop(kind, error.reason)
                 del buffer[:end]  # no start byte lies inside it: that was checked above

@@ -19,86 +19,37 @@ which field and byte was wrong.
 
 import math
 import re
-from dataclasses import dataclass
+from typing import Any
 
 from controllers.kinematics import wrap_angle
+from controllers.packet_types import (  # noqa: F401 - re-exported: the codec's values
+    COMMAND_LENGTH,
+    COMMAND_START,
+    KICK_NONE,
+    KICK_NOW,
+    KICK_ON_BALL,
+    MAX_AGE_MS,
+    MAX_DEG,
+    MAX_MM,
+    STATUS_LENGTH,
+    STATUS_START,
+    TERMINATOR,
+    VALID_BALL,
+    VALID_TARGET,
+    VALID_VISION,
+    CommandPacket,
+    PacketError,
+    StatusPacket,
+)
 
-COMMAND_START = ord("$")
-STATUS_START = ord("#")
-TERMINATOR = ord(".")
-COMMAND_LENGTH = 37
-STATUS_LENGTH = 33
-
-KICK_NONE = 0
-KICK_NOW = 1
-KICK_ON_BALL = 2  # fire as soon as the ball sensor sees the ball
-
-VALID_TARGET = 1  # validity bits of a command
-VALID_VISION = 2
-VALID_BALL = 4
-
-MAX_MM = 9999
-MAX_DEG = 180
-MAX_AGE_MS = 999
+# What the codec's public functions take, annotated as what they check rather than what
+# they expect: a wrong type is a PacketError naming the field, compiled or not (mypyc
+# would turn a narrower annotation into a bare TypeError at the call).
+Value = Any  # a number (m, rad, s) or a digit, as the parameter's name says
+Data = Any  # bytes or bytearray
 
 _BYTES = (bytes, bytearray)
 _NUMBER = (int, float)  # what encode accepts for a position, angle or age (bool is an int)
-
-
-class PacketError(ValueError):
-    """A frame that cannot be encoded or decoded; ``reason`` is one of length, framing,
-    syntax, range, checksum or type, for counting dropped frames."""
-
-    def __init__(self, message: str, reason: str) -> None:
-        super().__init__(message)
-        self.reason = reason
-
-
-# Not frozen: a frozen dataclass's __init__ costs five times as much, and one of each is
-# built every period. Treat them as values all the same.
-@dataclass(slots=True)
-class CommandPacket:
-    """Team server -> robot. Only the parts flagged in ``validity`` carry data."""
-
-    target_x: float = 0.0  # m, world frame
-    target_y: float = 0.0  # m
-    target_theta: float = 0.0  # rad
-    vision_x: float = 0.0  # m, the vision system's view of this robot
-    vision_y: float = 0.0  # m
-    vision_theta: float = 0.0  # rad
-    vision_age: float = 0.0  # s since the vision frame was captured
-    kick_force: int = 0  # 0..9; 0 never kicks
-    kick_command: int = KICK_NONE  # KICK_NONE, KICK_NOW or KICK_ON_BALL
-    dribbler: int = 0  # 0..9, duty = digit / 9
-    validity: int = 0  # VALID_TARGET | VALID_VISION | VALID_BALL
-
-    @property
-    def has_target(self) -> bool:
-        return bool(self.validity & VALID_TARGET)
-
-    @property
-    def has_vision(self) -> bool:
-        return bool(self.validity & VALID_VISION)
-
-    @property
-    def has_ball_handling(self) -> bool:
-        return bool(self.validity & VALID_BALL)
-
-
-@dataclass(slots=True)
-class StatusPacket:
-    """Robot -> team server, every 20 ms; every field always holds data."""
-
-    target_x: float  # m, last commanded pose
-    target_y: float
-    target_theta: float  # rad
-    x: float  # m, fused pose
-    y: float
-    theta: float  # rad
-    kick_force: int  # last commanded, 0..9
-    kick_command: int  # last commanded, 0..2
-    possession: bool  # the ball sensor
-    dribbler: int  # last commanded, 0..9
 
 
 # Field tables (name, width, signed): the one description the codec and its errors use.
@@ -169,7 +120,7 @@ def _out_of_range(kind: str, spans: dict[str, str], name: str, value: int,
                        "range")
 
 
-def decode_command(data: bytes) -> CommandPacket:
+def decode_command(data: Data) -> CommandPacket:
     """37 bytes -> CommandPacket in SI units; raises PacketError."""
     if not isinstance(data, _BYTES):
         raise PacketError(f"command packet: expected bytes, got {type(data).__name__}", "type")
@@ -190,7 +141,7 @@ def decode_command(data: bytes) -> CommandPacket:
                          force, kick, dribbler, validity)
 
 
-def decode_status(data: bytes) -> StatusPacket:
+def decode_status(data: Data) -> StatusPacket:
     """33 bytes -> StatusPacket in SI units; raises PacketError."""
     if not isinstance(data, _BYTES):
         raise PacketError(f"status packet: expected bytes, got {type(data).__name__}", "type")
@@ -211,26 +162,27 @@ def decode_status(data: bytes) -> StatusPacket:
                         force, kick, bool(possession), dribbler)
 
 
-def _mm(kind: str, name: str, metres: float) -> int:
+def _mm(kind: str, name: str, metres: Value) -> int:
     if not isinstance(metres, int | float) or not math.isfinite(metres):
         raise PacketError(f"{kind} packet: {name} = {metres!r} is not a finite number", "type")
-    mm = metres * 1000.0
+    scaled = metres * 1000.0
     # Out of range before rounding: a huge metres value would overflow to inf here.
-    if -MAX_MM - 1 < mm < MAX_MM + 1:
-        mm = int(mm + 0.5) if mm >= 0.0 else -int(0.5 - mm)
-    if not -MAX_MM <= mm <= MAX_MM:
+    mm = 0
+    if -MAX_MM - 1 < scaled < MAX_MM + 1:
+        mm = int(scaled + 0.5) if scaled >= 0.0 else -int(0.5 - scaled)
+    if not -MAX_MM - 1 < scaled < MAX_MM + 1 or not -MAX_MM <= mm <= MAX_MM:
         raise PacketError(f"{kind} packet: {name} = {metres!r} m is outside +-9.999 m", "range")
     return mm
 
 
-def _deg(kind: str, name: str, radians: float) -> int:
+def _deg(kind: str, name: str, radians: Value) -> int:
     if not isinstance(radians, int | float) or not math.isfinite(radians):
         raise PacketError(f"{kind} packet: {name} = {radians!r} is not a finite number", "type")
     degrees = math.degrees(wrap_angle(radians))  # [-180, 180): the same heading
     return int(degrees + 0.5) if degrees >= 0.0 else -int(0.5 - degrees)
 
 
-def _digit(kind: str, name: str, value: int, top: int) -> int:
+def _digit(kind: str, name: str, value: Value, top: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= top:
         raise PacketError(f"{kind} packet: {name} = {value!r} is not an integer 0-{top}",
                           "range")
@@ -242,41 +194,41 @@ _COMMAND_FORMAT = b"$%+05d%+05d%+04d%+05d%+05d%+04d%03d%d%d%d%d."
 
 def encode_command(cmd: CommandPacket) -> bytes:
     """CommandPacket -> its 37 bytes; raises PacketError for a value it cannot send."""
-    return encode_command_fields(cmd.target_x, cmd.target_y, cmd.target_theta, cmd.vision_x,
-                                 cmd.vision_y, cmd.vision_theta, cmd.vision_age, cmd.kick_force,
-                                 cmd.kick_command, cmd.dribbler, cmd.validity)
+    c: Any = cmd  # its fields as they are, to be checked (a dataclass does not check them)
+    return encode_command_fields(c.target_x, c.target_y, c.target_theta, c.vision_x,
+                                 c.vision_y, c.vision_theta, c.vision_age, c.kick_force,
+                                 c.kick_command, c.dribbler, c.validity)
 
 
-def encode_command_fields(target_x: float, target_y: float, target_theta: float,
-                          vision_x: float, vision_y: float, vision_theta: float,
-                          vision_age: float, kick_force: int, kick_command: int, dribbler: int,
-                          validity: int) -> bytes:
+def encode_command_fields(target_x: Value, target_y: Value, target_theta: Value,
+                          vision_x: Value, vision_y: Value, vision_theta: Value,
+                          vision_age: Value, kick_force: Value, kick_command: Value,
+                          dribbler: Value, validity: Value) -> bytes:
     """encode_command without building a CommandPacket first (a team server sends 60 a
     second per robot)."""
     # Fast path, as in encode_status_fields: the numbers the checked path accepts, its own
     # arithmetic, one range check. Anything else falls through to the checked path, which
     # gives the same bytes or names what is wrong.
-    tx, ty, tth, vx, vy, vth, age = (target_x, target_y, target_theta, vision_x, vision_y,
-                                     vision_theta, vision_age)
-    if (isinstance(tx, _NUMBER) and isinstance(ty, _NUMBER) and isinstance(tth, _NUMBER)
-            and isinstance(vx, _NUMBER) and isinstance(vy, _NUMBER)
-            and isinstance(vth, _NUMBER) and isinstance(age, _NUMBER)
+    if (isinstance(target_x, _NUMBER) and isinstance(target_y, _NUMBER)
+            and isinstance(target_theta, _NUMBER) and isinstance(vision_x, _NUMBER)
+            and isinstance(vision_y, _NUMBER) and isinstance(vision_theta, _NUMBER)
+            and isinstance(vision_age, _NUMBER)
             and type(kick_force) is int and type(kick_command) is int
             and type(dribbler) is int and type(validity) is int):
         try:
-            tx *= 1000.0
-            ty *= 1000.0
-            vx *= 1000.0
-            vy *= 1000.0
-            age *= 1000.0
-            tth = math.degrees(wrap_angle(tth))
-            vth = math.degrees(wrap_angle(vth))
-            tx = int(tx + 0.5) if tx >= 0.0 else -int(0.5 - tx)
-            ty = int(ty + 0.5) if ty >= 0.0 else -int(0.5 - ty)
-            vx = int(vx + 0.5) if vx >= 0.0 else -int(0.5 - vx)
-            vy = int(vy + 0.5) if vy >= 0.0 else -int(0.5 - vy)
-            tth = int(tth + 0.5) if tth >= 0.0 else -int(0.5 - tth)
-            vth = int(vth + 0.5) if vth >= 0.0 else -int(0.5 - vth)
+            fx = target_x * 1000.0
+            fy = target_y * 1000.0
+            fvx = vision_x * 1000.0
+            fvy = vision_y * 1000.0
+            age = vision_age * 1000.0
+            fth = math.degrees(wrap_angle(target_theta))
+            fvth = math.degrees(wrap_angle(vision_theta))
+            tx = int(fx + 0.5) if fx >= 0.0 else -int(0.5 - fx)
+            ty = int(fy + 0.5) if fy >= 0.0 else -int(0.5 - fy)
+            vx = int(fvx + 0.5) if fvx >= 0.0 else -int(0.5 - fvx)
+            vy = int(fvy + 0.5) if fvy >= 0.0 else -int(0.5 - fvy)
+            tth = int(fth + 0.5) if fth >= 0.0 else -int(0.5 - fth)
+            vth = int(fvth + 0.5) if fvth >= 0.0 else -int(0.5 - fvth)
         except (ValueError, OverflowError):  # nan or inf
             pass
         else:
@@ -291,7 +243,7 @@ def encode_command_fields(target_x: float, target_y: float, target_theta: float,
         kick_force, kick_command, dribbler, validity))
 
 
-def _encode_command_checked(cmd: CommandPacket) -> bytes:
+def _encode_command_checked(cmd: Any) -> bytes:  # a CommandPacket, fields unchecked
     age = cmd.vision_age
     if not isinstance(age, int | float) or not 0.0 <= age * 1000.0 < MAX_AGE_MS + 0.5:
         raise PacketError(f"command packet: vision_age = {age!r} s is outside 0-0.999 s",
@@ -313,30 +265,31 @@ _STATUS_FORMAT = b"#%+05d%+05d%+04d%+05d%+05d%+04d%d%d%d."  # bytes % beats f-st
 
 def encode_status(status: StatusPacket) -> bytes:
     """StatusPacket -> its 33 bytes; raises PacketError for a value it cannot send."""
-    return encode_status_fields(status.target_x, status.target_y, status.target_theta,
-                                status.x, status.y, status.theta, status.kick_force,
-                                status.kick_command, status.possession, status.dribbler)
+    s: Any = status  # its fields as they are, to be checked
+    return encode_status_fields(s.target_x, s.target_y, s.target_theta, s.x, s.y, s.theta,
+                                s.kick_force, s.kick_command, s.possession, s.dribbler)
 
 
-def encode_status_fields(target_x: float, target_y: float, target_theta: float, x: float,
-                         y: float, theta: float, kick_force: int, kick_command: int,
-                         possession: bool, dribbler: int) -> bytes:
+def encode_status_fields(target_x: Value, target_y: Value, target_theta: Value, x: Value,
+                         y: Value, theta: Value, kick_force: Value, kick_command: Value,
+                         possession: Value, dribbler: Value) -> bytes:
     """encode_status without building a StatusPacket first (the robot does this each period)."""
     # Fast path: plain arithmetic, one range check. Anything odd falls through to the
     # checked path, which names what is wrong.
+    tx = ty = px = py = tth = th = 0
     try:
-        tx = target_x * 1000.0
-        ty = target_y * 1000.0
-        px = x * 1000.0
-        py = y * 1000.0
-        tth = math.degrees(wrap_angle(target_theta))
-        th = math.degrees(wrap_angle(theta))
-        tx = int(tx + 0.5) if tx >= 0.0 else -int(0.5 - tx)
-        ty = int(ty + 0.5) if ty >= 0.0 else -int(0.5 - ty)
-        px = int(px + 0.5) if px >= 0.0 else -int(0.5 - px)
-        py = int(py + 0.5) if py >= 0.0 else -int(0.5 - py)
-        tth = int(tth + 0.5) if tth >= 0.0 else -int(0.5 - tth)
-        th = int(th + 0.5) if th >= 0.0 else -int(0.5 - th)
+        ftx = target_x * 1000.0
+        fty = target_y * 1000.0
+        fpx = x * 1000.0
+        fpy = y * 1000.0
+        ftth = math.degrees(wrap_angle(target_theta))
+        fth = math.degrees(wrap_angle(theta))
+        tx = int(ftx + 0.5) if ftx >= 0.0 else -int(0.5 - ftx)
+        ty = int(fty + 0.5) if fty >= 0.0 else -int(0.5 - fty)
+        px = int(fpx + 0.5) if fpx >= 0.0 else -int(0.5 - fpx)
+        py = int(fpy + 0.5) if fpy >= 0.0 else -int(0.5 - fpy)
+        tth = int(ftth + 0.5) if ftth >= 0.0 else -int(0.5 - ftth)
+        th = int(fth + 0.5) if fth >= 0.0 else -int(0.5 - fth)
         fast = (-MAX_MM <= tx <= MAX_MM and -MAX_MM <= ty <= MAX_MM
                 and -MAX_MM <= px <= MAX_MM and -MAX_MM <= py <= MAX_MM
                 and type(kick_force) is int and 0 <= kick_force <= 9
@@ -353,7 +306,7 @@ def encode_status_fields(target_x: float, target_y: float, target_theta: float, 
                              kick_command + 4 * possession, dribbler)
 
 
-def _encode_status_checked(status: StatusPacket) -> bytes:
+def _encode_status_checked(status: Any) -> bytes:  # a StatusPacket, fields unchecked
     k = "status"
     kick = _digit(k, "kick_command", status.kick_command, KICK_ON_BALL)
     if not isinstance(status.possession, bool):

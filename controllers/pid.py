@@ -1,36 +1,7 @@
 """The PID controller used for all six loops, with its gains as data (Sec. 3, Fig. 6)."""
 
-import math
-from dataclasses import dataclass, fields
-
+from controllers.config import PidGains  # noqa: F401 - re-exported, as it always was
 from controllers.kinematics import wrap_angle
-
-
-@dataclass(frozen=True, slots=True)
-class PidGains:
-    """Gains and limits of one PID loop; units follow the loop (error unit -> output unit).
-
-    Output u = kff*setpoint + kp*e + I + kd*D, where I integrates ki*e and D is the
-    first-order filtered derivative of the measurement (no kick on set-point steps).
-    """
-
-    kp: float  # output per error unit
-    ki: float = 0.0  # output per (error unit * s)
-    kd: float = 0.0  # output per (error unit / s)
-    tf: float = 0.0  # s; time constant of the derivative's low-pass filter (0 = unfiltered)
-    output_limit: float = 1.0  # |u| never exceeds this (output unit)
-    integrator_limit: float = 1.0  # |I| never exceeds this (output unit)
-    kff: float = 0.0  # output per set-point unit; feed-forward (wheel loops: duty per m/s)
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise ValueError(f"PidGains.{f.name} must be a number, got {value!r}")
-            if not math.isfinite(value) or value < 0.0:
-                raise ValueError(f"PidGains.{f.name} must be finite and >= 0, got {value!r}")
-        if self.output_limit <= 0.0:
-            raise ValueError(f"PidGains.output_limit must be > 0, got {self.output_limit!r}")
 
 
 class Pid:
@@ -60,6 +31,7 @@ class Pid:
 
     def __init__(self, gains: PidGains, *, angular: bool = False) -> None:
         self._angular = angular
+        self._integral = 0.0
         self.reset()
         self.set_gains(gains)
 

@@ -23,59 +23,13 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
-from ubot_env.config import require, require_int, require_range
+from ubot_env.link_params import BITS_PER_BYTE, LinkParams  # noqa: F401 - re-exported
 from ubot_env.random_draws import integer_draws
 
-BITS_PER_BYTE = 10  # UART 8N1: start + 8 data + stop
 NEVER_US = 1 << 62  # µs; "no bytes in flight", later than any simulation time
-
-
-@dataclass(frozen=True)
-class LinkParams:
-    baud: int = 115200  # bit/s; see the module docstring for why
-    latency_ms: int = 8  # ms; ours: Bluetooth SPP round trips of 10–30 ms are typical
-    jitter_ms: int = 4  # ms; each write adds uniform [0, jitter]
-    loss: float = 0.0  # probability a write is lost whole (in the good state, with bursts)
-    corruption: float = 0.0  # probability each byte has one bit flipped
-    # Gilbert-Elliott bursts: per write, the chance that a burst begins (good -> bad) and
-    # that it ends (bad -> good, so bursts last 1/burst_end writes on average), and the
-    # loss in a burst. burst_start = 0: no bursts, no extra random draws.
-    burst_start: float = 0.0  # probability per write
-    burst_end: float = 0.1  # probability per write; mean burst 10 writes (~0.2 s of status)
-    burst_loss: float = 1.0  # probability a write in a burst is lost
-    # The radio dies for good this long after the first write since the last reset (in
-    # either direction: for an Arena, the team server's first command). None: never.
-    dies_after_ms: int | None = None  # ms
-
-    def __post_init__(self) -> None:
-        require_int(self, "baud", 300, 10_000_000)
-        require_int(self, "latency_ms", 0, 10_000)
-        require_int(self, "jitter_ms", 0, 10_000)
-        require_range(self, "loss", 0.0, 1.0)
-        require_range(self, "corruption", 0.0, 1.0)
-        require_range(self, "burst_start", 0.0, 1.0)
-        require_range(self, "burst_end", 0.0, 1.0)
-        require_range(self, "burst_loss", 0.0, 1.0)
-        require(self, "burst_end", self.burst_end > 0.0 or self.burst_start == 0.0,
-                "must be > 0 when burst_start is (a burst would never end)")
-        if self.dies_after_ms is not None:
-            require_int(self, "dies_after_ms", 0)
-
-    @property
-    def mean_loss(self) -> float:
-        """Long-run fraction of writes lost, bursts included (the chain's stationary mix)."""
-        if not self.burst_start:
-            return self.loss
-        bad = self.burst_start / (self.burst_start + self.burst_end)
-        return (1.0 - bad) * self.loss + bad * self.burst_loss
-
-    def transmit_us(self, n_bytes: int) -> int:
-        """Time on the wire for ``n_bytes``, µs (rounded up)."""
-        return -(-n_bytes * BITS_PER_BYTE * 1_000_000 // self.baud)
 
 
 class LinkChannel:
@@ -84,6 +38,9 @@ class LinkChannel:
     ``next_arrival_us`` (read-only) is when the oldest write in flight arrives, or
     ``NEVER_US`` with none: a reader polling every substep checks it before calling
     :meth:`receive`, which would return b"" before then.
+
+    ``taps`` is a sniffer: each is called with (µs, bytes) for every write handed to
+    the radio, before loss or corruption (for debugging, recording and tests).
     """
 
     def __init__(self, params: LinkParams, rng: np.random.Generator) -> None:
@@ -103,6 +60,7 @@ class LinkChannel:
         self.bytes_sent = 0
         self.writes_lost = 0
         self.bytes_corrupted = 0
+        self.taps: list[Callable[[int, bytes], None]] = []
 
     def reset(self, rng: np.random.Generator | None = None) -> None:
         if rng is not None:
@@ -127,6 +85,9 @@ class LinkChannel:
     def send(self, now_us: int, data: bytes) -> None:
         if not data:
             return
+        if self.taps:
+            for tap in self.taps:
+                tap(now_us, data)
         p = self.params
         n_bytes = len(data)
         start = self._wire_free_us if self._wire_free_us > now_us else now_us
@@ -161,9 +122,11 @@ class LinkChannel:
                 self.bytes_corrupted += int(hit.size)
         latency_ms = p.latency_ms
         if p.jitter_ms:
-            if self._draws_rng is not rng:  # set up for this generator once
-                self._draws, self._draws_rng = integer_draws(rng), rng
-            latency_ms += self._draws(p.jitter_ms + 1)  # int(rng.integers(0, jitter + 1))
+            draws = self._draws
+            if draws is None or self._draws_rng is not rng:  # set up for this generator once
+                draws = self._draws = integer_draws(rng)
+                self._draws_rng = rng
+            latency_ms += draws(p.jitter_ms + 1)  # int(rng.integers(0, jitter + 1))
         latency_us = 1000 * latency_ms
         arrival = self._wire_free_us + latency_us
         if arrival < self._last_arrival_us:  # a stream: in order

@@ -34,6 +34,7 @@ from controllers.packets import (
     encode_command_fields,
 )
 from controllers.tuning_client import TuningClient
+from ubot_env.ball_intent import BallIntent  # noqa: F401 - re-exported
 from ubot_env.match import from_team_frame, to_team_frame
 from ubot_env.observation import TeamCommand
 
@@ -51,22 +52,6 @@ class Transport(Protocol):
     def ready(self) -> bool:
         """Whether a write now would go out at once rather than queue."""
         ...
-
-
-@dataclass(frozen=True)
-class BallIntent:
-    """What the robot's ball handling should do: kick force 0..9, kick command, dribbler 0..9."""
-
-    kick_force: int = 0
-    kick_command: int = KICK_NONE
-    dribbler: int = 0
-
-    def __post_init__(self) -> None:
-        for name, top in (("kick_force", 9), ("kick_command", 2), ("dribbler", 9)):
-            value = getattr(self, name)
-            if not isinstance(value, int) or not 0 <= value <= top:
-                raise ValueError(
-                    f"BallIntent.{name} must be an integer in 0..{top} (got {value!r})")
 
 
 @dataclass
@@ -260,15 +245,13 @@ def apply_command(client: RobotClient, team: str, command: TeamCommand, relative
     "on_ball" re-armed after the robot had the ball and lost it (it has kicked).
     """
     x, y, theta = command.x, command.y, command.theta
-    if relative:
-        known = client.status
-        if known is not None:
-            bx, by, bt = to_team_frame(team, known.x, known.y, known.theta)
-            x, y, theta = bx + x, by + y, bt + theta
-        else:
-            x = y = theta = None  # no pose known yet: hold
-    if x is not None:
+    known = client.status
+    if not relative:
         client.set_target(*from_team_frame(team, x, y, theta))
+    elif known is not None:
+        bx, by, bt = to_team_frame(team, known.x, known.y, known.theta)
+        client.set_target(*from_team_frame(team, bx + x, by + y, bt + theta))
+    # else: relative, and no pose known yet: hold
     dribbler = dribbler_level if command.dribbler else 0
     intent = client.ball
     if command.kick == "none":

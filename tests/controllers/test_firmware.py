@@ -182,14 +182,10 @@ def test_vision_frames_sent_again_are_ignored_as_repeats() -> None:
     fw, robot = _boot()
     frame = CommandPacket(vision_x=0.2, vision_y=0.0, vision_theta=0.0, validity=VALID_VISION)
     for age in (0.100, 0.120, 0.140):  # the same frame, resent each period, ageing
-        robot.send(encode_command(CommandPacket(**{**_fields(frame), "vision_age": age})))
+        robot.send(encode_command(dataclasses.replace(frame, vision_age=age)))
         run(fw, robot, 20)
     assert fw.counters.vision_applied == 1
     assert fw.counters.vision_ignored["repeat"] == 2
-
-
-def _fields(packet: CommandPacket) -> dict:
-    return {name: getattr(packet, name) for name in packet.__slots__}
 
 
 def test_status_reports_command_pose_kick_and_possession() -> None:

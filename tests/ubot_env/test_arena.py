@@ -141,10 +141,8 @@ def _recorded_run(step):
     arena.frame_listeners.append(frames.append)
     for i, link in enumerate(arena.links):
         for name, channel in (("to_robot", link.to_robot), ("to_server", link.to_server)):
-            def send(now_us, data, send=channel.send, tag=(i, name)):
-                writes.append((tag, now_us, data))
-                send(now_us, data)
-            channel.send = send
+            channel.taps.append(lambda now_us, data, tag=(i, name):
+                                writes.append((tag, now_us, data)))
     chunks = [1, 3, 10, 7, 2, 1, 13]
     for episode, seed in enumerate((5, 6)):
         arena.reset(seed=seed, poses=[(-1.0, 0.0, 0.0), (0.5, 0.5, 1.0), (1.0, -0.5, 3.0)],

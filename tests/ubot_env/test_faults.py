@@ -72,9 +72,7 @@ def test_a_vision_outage_delivers_nothing_in_its_window():
 def test_frames_older_than_the_age_field_are_never_sent_and_the_robot_drives_on_odometry():
     arena = Arena(1, vision=VisionProfile(latency_ms=1200, jitter_ms=0), link=LinkParams())
     sent = []
-    end = arena.links[0].to_robot
-    original = end.send
-    end.send = lambda now_us, data: (sent.append(data), original(now_us, data))[1]
+    arena.links[0].to_robot.taps.append(lambda now_us, data: sent.append(data))
     arena.reset(seed=0, poses=[(-0.25, 0.0, 0.0)])
     arena.clients[0].set_target(0.25, 0.0, 0.0)
     arena.run_ms(3000)
