@@ -5,9 +5,9 @@ PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
-EXTRAS ?= train,tune,render,field,scale,dev
+EXTRAS ?= train,tune,render,field,scale,native,dev
 
-.PHONY: demo paper physics-demo test test-slow test-all lint bench proto clean
+.PHONY: demo paper physics-demo native test test-pure test-slow test-all lint bench proto clean
 
 # torch==2.13.0 goes in first: it is the CPU build on this machine's disk, and a
 # plain or open-ended torch requirement would pull a multi-GB CUDA build.
@@ -20,19 +20,28 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -qq -e ".[$(EXTRAS)]"
 	touch $(STAMP)
 
-demo: $(STAMP)
+# The hot modules compiled with mypyc (controllers/compiled.py): rebuilt only when their
+# sources changed; if the build cannot run, everything still works as plain Python.
+native: $(STAMP)
+	$(PY) -m scripts.build_native --if-stale || true
+
+demo: native
 	$(PY) -m scripts.play
 
-paper: $(STAMP)
+paper: native
 	$(PY) -m scripts.reproduce_paper
 
-physics-demo: $(STAMP)
+physics-demo: native
 	$(PY) -m scripts.demo_physics
 
-test: $(STAMP)
+test: native
 	$(PY) -m pytest -q -m "not slow"
 
-test-slow: $(STAMP)
+# The same tests with the compiled modules ignored: both ways must pass.
+test-pure: $(STAMP)
+	UBOT_PURE_PYTHON=1 $(PY) -m pytest -q -m "not slow"
+
+test-slow: native
 	$(PY) -m pytest -q -m slow
 
 test-all: test test-slow
@@ -40,7 +49,7 @@ test-all: test test-slow
 lint: $(STAMP)
 	$(PY) -m ruff check .
 
-bench: $(STAMP)
+bench: native
 	$(PY) -m scripts.bench --json out/bench.json
 	$(PY) -m scripts.bench_firmware
 
@@ -50,4 +59,4 @@ proto: $(STAMP)
 	$(PY) -m grpc_tools.protoc -Ifieldlink --python_out=fieldlink fieldlink/ssl_vision_wrapper.proto
 
 clean:
-	rm -rf $(VENV) out .pytest_cache .ruff_cache
+	rm -rf $(VENV) out build/native .pytest_cache .ruff_cache

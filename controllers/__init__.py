@@ -10,11 +10,16 @@ alone. One ``Firmware`` per robot; ``tick()`` it every ``config.timing.tick_ms``
     motion      position loops -> wheel speeds   ball        dribbler and kicker
     packets     command/status codecs            link        streaming FrameParser
     tuning*     online tuning (Sec. 3.3): frames, the robot's side, the team server's client
+    compiled    mypyc-compiled copies of the hot modules, used when built and current
 """
 
-from controllers.config import FirmwareConfig
-from controllers.firmware import Firmware, FirmwareCounters
-from controllers.hal import Hal
-from controllers.pid import PidGains
+from controllers import compiled
+
+compiled.activate(__name__, __path__)  # before any compiled module is imported
+
+from controllers.config import FirmwareConfig  # noqa: E402
+from controllers.firmware import Firmware, FirmwareCounters  # noqa: E402
+from controllers.hal import Hal  # noqa: E402
+from controllers.pid import PidGains  # noqa: E402
 
 __all__ = ["Firmware", "FirmwareConfig", "FirmwareCounters", "Hal", "PidGains"]

@@ -7,6 +7,10 @@ Importing the package registers the gymnasium ids ``UbotSoccerSingle-v0`` and
 
 import gymnasium
 
+from controllers import compiled
+
+compiled.activate(__name__, __path__)  # link, sim_hal, team_server: see controllers.compiled
+
 for _id, _entry in (("UbotSoccerSingle-v0", "ubot_env.single_agent:UbotSoccerSingle"),
                     ("UbotSoccerScore-v0", "ubot_env.single_agent:make_score_env"),
                     ("UbotPidTuning-v0", "ubot_env.pid_tuning:UbotPidTuning")):

@@ -110,6 +110,7 @@ class FirmwareGuard:
         raise AssertionError(f"something reached into the firmware: .{name}")
 
 
+@pytest.mark.pure_python  # spies on Pid.set_gains and RobotClient.send_raw
 def test_the_tuning_protocol_is_the_only_way_in(monkeypatch):
     env = UbotPidTuning(mode="all", moves=QUICK_MOVES)
     env.reset(seed=1)
