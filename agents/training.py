@@ -8,8 +8,9 @@ and is saved beside its outputs, so a run can be repeated or resumed:
   hyper-parameters; the policy is an MLP shared by the team's two robots
   (``agents.training_env.SharedPolicyVecEnv``);
 * **whom it plays**: a fixed opponent, a *curriculum* (opponents by training
-  step, e.g. still → random → baseline), or a *league* of its own snapshots
-  mixed with the baseline (self-play);
+  step, e.g. still → random → baseline), a *league* of its own snapshots
+  mixed with the baseline, or *itself* (``opponent = "self"``: the shared policy
+  plays all four robots, so each match step gives four robot-decisions);
 * **what it starts from**: nothing; a *clone* of the baseline (behaviour
   cloning on its decisions in ``imitation_matches`` matches,
   ``agents.imitation``); or a *residual* on the baseline (the policy corrects
@@ -41,7 +42,7 @@ import numpy as np
 from stable_baselines3.common import callbacks as cb
 
 from agents.learned import POLICY_INFO_KEY, load_model, save_policy
-from agents.training_env import PRIORS, RESIDUAL_SCALE, make_team_vec_env
+from agents.training_env import PRIORS, RESIDUAL_SCALE, SELF_PLAY, make_team_vec_env
 from ubot_env.rewards import REWARD_TERMS, RewardWeights
 
 ALGORITHMS = ("PPO", "A2C", "SAC", "TD3")
@@ -59,7 +60,8 @@ class TrainConfig:
     seed: int = 0
     vision: str = "ssl"
     match_s: float = 120.0  # match length in training, s
-    # whom it plays: a team for make_team, or a curriculum [[until_step, team], ...]
+    # whom it plays: a team for make_team, "self" (self-play: it plays both teams, four
+    # robot-decisions a step), or a curriculum [[until_step, team], ...]
     opponent: str = "baseline"
     curriculum: list = field(default_factory=list)
     # self-play: every league_every steps a snapshot joins the league (at most league_size);
@@ -137,9 +139,18 @@ class TrainConfig:
                     or not isinstance(entry[0], int) or not isinstance(entry[1], str)):
                 raise ValueError(f"TrainConfig curriculum entries are [until_step, team] "
                                  f"(got {entry!r})")
-        if self.algorithm in ON_POLICY and self.batch_size > self.n_steps * self.n_envs * 2:
+        if self.opponent == SELF_PLAY and (self.curriculum or self.league_every):
+            raise ValueError("TrainConfig opponent 'self' plays itself: it takes no "
+                             "curriculum and no league")
+        robots = self.n_envs * self.robots_per_match
+        if self.algorithm in ON_POLICY and self.batch_size > self.n_steps * robots:
             raise ValueError(f"TrainConfig batch_size {self.batch_size} exceeds a rollout "
-                             f"({self.n_steps} steps × {self.n_envs * 2} robots)")
+                             f"({self.n_steps} steps × {robots} robots)")
+
+    @property
+    def robots_per_match(self) -> int:
+        """Learning robots per match: 4 in self-play, else 2."""
+        return 4 if self.opponent == SELF_PLAY else 2
 
     @classmethod
     def from_file(cls, path: str | Path, **overrides: Any) -> TrainConfig:
@@ -276,7 +287,8 @@ def make_callbacks(config: TrainConfig, out: Path, start_step: int = 0) -> list:
                     choices.append(config.opponent_at(step))
             if choices != self.current:
                 for k, choice in enumerate(choices):
-                    self.training_env.env_method("set_opponent", choice, indices=[2 * k])
+                    self.training_env.env_method(
+                        "set_opponent", choice, indices=[config.robots_per_match * k])
                 self.current = choices
             names = [Path(c).stem if c.endswith(".zip") else c for c in choices]
             self.logger.record("opponents/league_size", len(self.league))
@@ -331,14 +343,17 @@ def make_callbacks(config: TrainConfig, out: Path, start_step: int = 0) -> list:
                 self.best = overall.score_rate
                 save_policy(self.model, out / "best.zip", **config.policy_info())
 
-    callbacks: list = [RewardTerms(), Opponents()]
+    callbacks: list = [RewardTerms()]
+    if config.opponent != SELF_PLAY:  # in self-play the other team is the learner itself
+        callbacks.append(Opponents())
     if config.critic_warmup_rollouts and start_step == 0:
         callbacks.append(CriticWarmup(config.critic_warmup_rollouts))
     if config.eval_every:
         callbacks.append(Evaluation())
     if config.checkpoint_every:
         callbacks.append(cb.CheckpointCallback(
-            max(1, config.checkpoint_every // (config.n_envs * 2)), str(out / "checkpoints"),
+            max(1, config.checkpoint_every // (config.n_envs * config.robots_per_match)),
+            str(out / "checkpoints"),
             name_prefix="model"))
     return callbacks
 

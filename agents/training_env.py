@@ -41,6 +41,7 @@ from ubot_env.soccer import UbotSoccer2v2
 
 ROBOTS_PER_TEAM = 2
 ACTION_SIZE = 6
+SELF_PLAY = "self"  # TeamEnv(opponent="self"): the learner plays both teams
 PRIOR_FEATURES = ACTION_SIZE
 # A residual's reach per action field (x, y, θ, kick, kick level, dribbler), in action units:
 # ±0.1 is ±0.3 m along the field, ±0.2 m across it, ±18°; half the kick and dribbler range.
@@ -93,7 +94,9 @@ class TeamEnv(gymnasium.Env):
     Args:
         opponent: the other team: a name or policy file for ``make_team``
             (``"baseline"``, ``"still"``, ``"random"``, ``path.zip``), a
-            ``TeamPolicy``, or a factory returning one.
+            ``TeamPolicy``, or a factory returning one. ``"self"``: self-play, the
+            learner plays both teams: four rows, its team's two robots first, then the
+            other team's (each in its own team's frame, as a team policy sees them).
         team: ``"blue"``, ``"yellow"`` or ``"random"`` (drawn each episode from
             the env's generator, so a seed replays it).
         scale_observations: pass observations through :class:`ObservationScaler`.
@@ -105,9 +108,9 @@ class TeamEnv(gymnasium.Env):
             prior's action (default ``RESIDUAL_SCALE``).
         **env_kwargs: for ``UbotSoccer2v2`` (rules, vision, reward_weights ...).
 
-    ``info`` holds ``team`` (the learner's colour), ``agent_rewards`` (2,),
-    ``reward_terms`` (2 × ``len(REWARD_TERMS)``, unweighted), ``score`` (for,
-    against), ``events`` and ``match_time_s``.
+    ``info`` holds ``team`` (the learner's colour), ``row_teams`` (each row's),
+    ``agent_rewards`` (one per row), ``reward_terms`` (rows × ``len(REWARD_TERMS)``,
+    unweighted), ``score`` (for, against ``team``), ``events`` and ``match_time_s``.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -118,7 +121,12 @@ class TeamEnv(gymnasium.Env):
                  **env_kwargs: Any) -> None:
         if prior is not None and prior not in PRIORS:
             raise ValueError(f"prior must be None or one of {PRIORS} (got {prior!r})")
-        self.residual = ResidualPrior(prior, residual_scale) if prior is not None else None
+        self.self_play = isinstance(opponent, str) and opponent == SELF_PLAY
+        teams = 2 if self.self_play else 1
+        # One prior per learning team: each proposes for its own two robots.
+        self.residuals = ([ResidualPrior(prior, residual_scale) for _ in range(teams)]
+                          if prior is not None else [])
+        self.residual = self.residuals[0] if self.residuals else None
         if team not in (*TEAMS, "random"):
             raise ValueError(f"team must be 'blue', 'yellow' or 'random' (got {team!r})")
         if render_mode not in (None, "rgb_array"):
@@ -127,7 +135,7 @@ class TeamEnv(gymnasium.Env):
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": self.match.metadata["render_fps"]}
         self.team_choice = team
-        self.opponent = _make_opponent(opponent)
+        self.opponent = None if self.self_play else _make_opponent(opponent)
         self._next_opponent: TeamPolicy | None = None
         self.scaler = ObservationScaler(self.match.field) if scale_observations else None
         space = self.match.observation_space("blue_0")
@@ -137,10 +145,10 @@ class TeamEnv(gymnasium.Env):
         if self.residual is not None:
             low = np.concatenate([low, -np.ones(PRIOR_FEATURES, np.float32)])
             high = np.concatenate([high, np.ones(PRIOR_FEATURES, np.float32)])
+        rows = ROBOTS_PER_TEAM * teams
         self.observation_space = gymnasium.spaces.Box(
-            np.tile(low, (ROBOTS_PER_TEAM, 1)), np.tile(high, (ROBOTS_PER_TEAM, 1)),
-            dtype=np.float32)
-        self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (ROBOTS_PER_TEAM, ACTION_SIZE),
+            np.tile(low, (rows, 1)), np.tile(high, (rows, 1)), dtype=np.float32)
+        self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (rows, ACTION_SIZE),
                                                  dtype=np.float32)
         self.team = TEAMS[0]
         self._observations: dict[str, np.ndarray] = {}
@@ -154,17 +162,32 @@ class TeamEnv(gymnasium.Env):
     def opponent_team(self) -> str:
         return other_team(self.team)
 
+    @property
+    def learning_teams(self) -> tuple[str, ...]:
+        return (self.team, self.opponent_team) if self.self_play else (self.team,)
+
+    @property
+    def rows(self) -> tuple[str, ...]:
+        """The agent of each observation and action row."""
+        return tuple(f"{team}_{k}" for team in self.learning_teams
+                     for k in range(ROBOTS_PER_TEAM))
+
     def _own(self, observations: dict[str, np.ndarray]) -> np.ndarray:
-        obs = np.stack([observations[a] for a in self.agents]).astype(np.float32)
+        obs = np.stack([observations[a] for a in self.rows]).astype(np.float32)
         obs = self.scaler(obs) if self.scaler is not None else obs
-        if self.residual is not None:
-            mine = {a: observations[a] for a in self.agents}
-            obs = self.residual.features(obs, self.residual.propose(mine))
+        if self.residuals:
+            proposals = [prior.propose({a: o for a, o in observations.items()
+                                        if a.startswith(team)})
+                         for team, prior in zip(self.learning_teams, self.residuals,
+                                                strict=True)]
+            obs = ResidualPrior.features(obs, np.concatenate(proposals))
         return obs
 
     def set_opponent(self, opponent: OpponentSpec) -> None:
         """Play the next episodes against another team (a league update); it takes over at
         the next reset."""
+        if self.self_play:
+            raise ValueError("set_opponent: this TeamEnv plays itself (opponent='self')")
         self._next_opponent = _make_opponent(opponent)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -178,46 +201,56 @@ class TeamEnv(gymnasium.Env):
         else:
             self.team = self.team_choice
         opponent_seed = int(self.np_random.integers(2**31))
-        self.opponent.reset(TeamSpec.of(self.match, self.opponent_team), opponent_seed)
-        if self.residual is not None:
-            self.residual.reset(TeamSpec.of(self.match, self.team), int(
-                self.np_random.integers(2**31)))
+        if self.opponent is not None:
+            self.opponent.reset(TeamSpec.of(self.match, self.opponent_team), opponent_seed)
+        if self.residuals:
+            self.residuals[0].reset(TeamSpec.of(self.match, self.team),
+                                    int(self.np_random.integers(2**31)))
+        if self.self_play and self.residuals:  # the other team's prior takes the opponent's seed
+            self.residuals[1].reset(TeamSpec.of(self.match, self.opponent_team), opponent_seed)
         self._observations = observations
-        info = self._info(infos, np.zeros(2))
+        info = self._info(infos, np.zeros(len(self.rows)))
         return self._own(observations), info
 
     def step(self, action: Any):
         action = np.asarray(action, dtype=np.float64)
         if action.shape != self.action_space.shape:
             raise ValueError(f"TeamEnv action must have shape {self.action_space.shape} "
-                             f"(one row per robot of {self.team}), got {action.shape}")
-        theirs = {a: o for a, o in self._observations.items()
-                  if a.startswith(self.opponent_team)}
-        actions = dict(self.opponent.act(theirs))
-        strays = set(actions) - set(theirs)
-        if strays:
-            raise ValueError(f"the opponent {type(self.opponent).__name__} returned actions "
-                             f"for agents not its own: {sorted(strays)}")
-        if self.residual is not None:
-            action = self.residual.apply(action)
-        for row, agent in enumerate(self.agents):
+                             f"(one row per robot of {', '.join(self.learning_teams)}), "
+                             f"got {action.shape}")
+        actions: dict[str, Any] = {}
+        if self.opponent is not None:
+            theirs = {a: o for a, o in self._observations.items()
+                      if a.startswith(self.opponent_team)}
+            actions.update(self.opponent.act(theirs))
+            strays = set(actions) - set(theirs)
+            if strays:
+                raise ValueError(f"the opponent {type(self.opponent).__name__} returned "
+                                 f"actions for agents not its own: {sorted(strays)}")
+        if self.residuals:
+            action = np.concatenate([
+                prior.apply(action[k * ROBOTS_PER_TEAM:(k + 1) * ROBOTS_PER_TEAM])
+                for k, prior in enumerate(self.residuals)])
+        for row, agent in enumerate(self.rows):
             actions[agent] = action[row]
         observations, rewards, terminated, truncated, infos = self.match.step(actions)
         self._observations = observations
         me = self.agents
-        agent_rewards = np.array([rewards[a] for a in me])
+        agent_rewards = np.array([rewards[a] for a in self.rows])
         info = self._info(infos, agent_rewards)
-        return (self._own(observations), float(agent_rewards.mean()), bool(terminated[me[0]]),
-                bool(truncated[me[0]]), info)
+        # The learner's team's mean (in self-play the other team's rows have their own).
+        return (self._own(observations), float(agent_rewards[:ROBOTS_PER_TEAM].mean()),
+                bool(terminated[me[0]]), bool(truncated[me[0]]), info)
 
     def _info(self, infos: dict, agent_rewards: np.ndarray) -> dict:
         me = self.agents
-        terms = np.array([[infos[a]["reward_terms"][t] for t in REWARD_TERMS] for a in me])
+        terms = np.array([[infos[a]["reward_terms"][t] for t in REWARD_TERMS]
+                          for a in self.rows])
         blue, yellow = infos[me[0]]["score"]
         score = (blue, yellow) if self.team == "blue" else (yellow, blue)
-        return {"team": self.team, "agent_rewards": agent_rewards, "reward_terms": terms,
-                "score": score, "events": infos[me[0]]["events"],
-                "match_time_s": infos[me[0]]["match_time_s"]}
+        return {"team": self.team, "row_teams": [a.rsplit("_", 1)[0] for a in self.rows],
+                "agent_rewards": agent_rewards, "reward_terms": terms, "score": score,
+                "events": infos[me[0]]["events"], "match_time_s": infos[me[0]]["match_time_s"]}
 
     def render(self):
         return self.match.render_frame() if self.render_mode == "rgb_array" else None
@@ -263,27 +296,30 @@ class ResidualPrior:
 
 
 class SharedPolicyVecEnv(VecEnv):
-    """``n`` :class:`TeamEnv` s (any SB3 ``VecEnv`` of them) as ``2n`` single robots.
+    """``n`` :class:`TeamEnv` s (any SB3 ``VecEnv`` of them) as ``R·n`` single robots:
+    ``R`` = 2 learning robots per match, or 4 in self-play (``robots_per_env``).
 
-    Robot ``2k + r`` is row ``r`` of env ``k``. Rewards are each robot's own;
-    ``dones`` are shared by a team's two robots; ``infos`` are per robot with
-    its own ``reward_terms`` row and ``terminal_observation``, plus the team's
-    ``score`` and ``TimeLimit.truncated``. ``env_method``/``get_attr`` with
-    robot indices reach the robot's ``TeamEnv``.
+    Robot ``R·k + r`` is row ``r`` of env ``k``. Rewards are each robot's own;
+    ``dones`` are shared by a match's robots; ``infos`` are per robot with
+    its own ``team``, ``reward_terms`` row and ``terminal_observation``, its team's
+    ``score`` (for, against) and ``TimeLimit.truncated``. ``env_method``/``get_attr``
+    with robot indices reach the robot's ``TeamEnv``.
     """
 
     def __init__(self, venv: VecEnv) -> None:
         obs_space, act_space = venv.observation_space, venv.action_space
-        if (len(obs_space.shape) != 2 or obs_space.shape[0] != ROBOTS_PER_TEAM
-                or act_space.shape != (ROBOTS_PER_TEAM, ACTION_SIZE)):
-            raise ValueError(f"SharedPolicyVecEnv needs TeamEnvs (observation (2, n), "
-                             f"action (2, {ACTION_SIZE})); got {obs_space.shape} and "
-                             f"{act_space.shape}")
+        rows = obs_space.shape[0] if len(obs_space.shape) == 2 else 0
+        if rows not in (ROBOTS_PER_TEAM, 2 * ROBOTS_PER_TEAM) or act_space.shape != (
+                rows, ACTION_SIZE):
+            raise ValueError(f"SharedPolicyVecEnv needs TeamEnvs (observation (2, n) or, in "
+                             f"self-play, (4, n); action (rows, {ACTION_SIZE})); got "
+                             f"{obs_space.shape} and {act_space.shape}")
+        self.robots_per_env = rows
         self.features = obs_space.shape[1]
         self.venv = venv
         single_obs = gymnasium.spaces.Box(obs_space.low[0], obs_space.high[0], dtype=np.float32)
         single_act = gymnasium.spaces.Box(act_space.low[0], act_space.high[0], dtype=np.float32)
-        super().__init__(venv.num_envs * ROBOTS_PER_TEAM, single_obs, single_act)
+        super().__init__(venv.num_envs * rows, single_obs, single_act)
 
     def _split(self, obs: np.ndarray) -> np.ndarray:
         return np.asarray(obs, np.float32).reshape(self.num_envs, self.features)
@@ -291,21 +327,25 @@ class SharedPolicyVecEnv(VecEnv):
     def reset(self) -> np.ndarray:
         obs = self.venv.reset()
         self.reset_infos = [dict(info) for info in self.venv.reset_infos
-                            for _ in range(ROBOTS_PER_TEAM)]
+                            for _ in range(self.robots_per_env)]
         return self._split(obs)
 
     def step_async(self, actions: np.ndarray) -> None:
         actions = np.asarray(actions)
-        self.venv.step_async(actions.reshape(self.venv.num_envs, ROBOTS_PER_TEAM, ACTION_SIZE))
+        self.venv.step_async(actions.reshape(self.venv.num_envs, self.robots_per_env,
+                                             ACTION_SIZE))
 
     def step_wait(self):
         obs, _, dones, infos = self.venv.step_wait()
         rewards = np.empty(self.num_envs, np.float32)
         robot_infos: list[dict] = []
+        per_env = self.robots_per_env
         for k, info in enumerate(infos):
-            for r in range(ROBOTS_PER_TEAM):
-                rewards[k * ROBOTS_PER_TEAM + r] = info["agent_rewards"][r]
-                mine = {"team": info["team"], "score": info["score"],
+            for r in range(per_env):
+                rewards[k * per_env + r] = info["agent_rewards"][r]
+                team = info["row_teams"][r] if "row_teams" in info else info["team"]
+                score = info["score"] if team == info["team"] else info["score"][::-1]
+                mine = {"team": team, "score": tuple(score),
                         "reward_terms": info["reward_terms"][r],
                         "match_time_s": info["match_time_s"], "robot": r}
                 for key in ("TimeLimit.truncated", "episode"):
@@ -316,14 +356,14 @@ class SharedPolicyVecEnv(VecEnv):
                         info["terminal_observation"], np.float32)[r]
                 robot_infos.append(mine)
         self.reset_infos = [dict(info) for info in self.venv.reset_infos
-                            for _ in range(ROBOTS_PER_TEAM)]
-        return self._split(obs), rewards, np.repeat(dones, ROBOTS_PER_TEAM), robot_infos
+                            for _ in range(per_env)]
+        return self._split(obs), rewards, np.repeat(dones, per_env), robot_infos
 
     # --- the rest of VecEnv: delegate, with robot indices mapped to env indices -------------
     def _env_indices(self, indices) -> list[int]:
         robots = range(self.num_envs) if indices is None else (
             [indices] if isinstance(indices, int) else list(indices))
-        return sorted({i // ROBOTS_PER_TEAM for i in robots})
+        return sorted({i // self.robots_per_env for i in robots})
 
     def close(self) -> None:
         self.venv.close()
@@ -340,7 +380,7 @@ class SharedPolicyVecEnv(VecEnv):
 
     def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
         flags = self.venv.env_is_wrapped(wrapper_class, self._env_indices(indices))
-        return [f for f in flags for _ in range(ROBOTS_PER_TEAM)]
+        return [f for f in flags for _ in range(self.robots_per_env)]
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         return self.venv.get_images()
@@ -352,7 +392,8 @@ class SharedPolicyVecEnv(VecEnv):
 def make_team_vec_env(n_envs: int, opponent: OpponentSpec = "baseline", seed: int = 0,
                       subprocess: bool = True, start_method: str = "forkserver",
                       **env_kwargs: Any) -> SharedPolicyVecEnv:
-    """``n_envs`` matches (one process each when ``subprocess``), ``2 · n_envs`` robots."""
+    """``n_envs`` matches (one process each when ``subprocess``), ``2 · n_envs`` robots
+    (``4 · n_envs`` with ``opponent="self"``)."""
     if not isinstance(n_envs, int) or n_envs < 1:
         raise ValueError(f"n_envs must be a positive integer (got {n_envs!r})")
 

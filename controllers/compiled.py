@@ -37,6 +37,7 @@ COMPILED_MODULES = (
     "ubot_env.link",
     "ubot_env.sim_hal",
     "ubot_env.team_server",
+    "ubot_env.arena",
 )
 GROUP = "ubot_native"  # mypyc's shared library: build/native/ubot_native__mypyc.<ext>
 ROOT = Path(__file__).resolve().parent.parent  # the checkout holding both packages

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Sequence
+from typing import Protocol
 
 import numpy as np
 
@@ -44,6 +45,19 @@ def firmware_config_for(robot: RobotParams, base: FirmwareConfig | None = None) 
     geometry = Geometry(wheel_radius=robot.wheel.radius, wheel_base=robot.wheel_base,
                         counts_per_rev=int(round(counts)))
     return dataclasses.replace(base, geometry=geometry)
+
+
+class ArenaClient(Protocol):
+    """What the arena drives at each substep: a ``RobotClient``, or something standing in
+    for one (``fieldlink.sim_field`` puts a serial-port bridge in a client's place)."""
+
+    next_command_ms: int
+
+    def reset(self, now_ms: int) -> None: ...
+
+    def update(self, now_ms: int) -> None: ...
+
+    def on_vision(self, capture_ms: int, pose: tuple[float, float, float] | None) -> None: ...
 
 
 class LinkEnd:
@@ -92,12 +106,13 @@ class Arena:
         n = self.n_robots = self.world.n_robots
         self.vision_profile = vision_profile(vision)
         self.link_params = link if link is not None else LinkParams()
-        if firmware is None or isinstance(firmware, FirmwareConfig):
-            firmware = [firmware] * n
-        if len(firmware) != n:
-            raise ParameterError(f"Arena firmware: need {n} configurations, got {len(firmware)}")
-        self.firmware_configs = [firmware_config_for(rp, fc)
-                                 for rp, fc in zip(self.world.robot_params, firmware, strict=True)]
+        per_robot: Sequence[FirmwareConfig | None] = (
+            [firmware] * n if firmware is None or isinstance(firmware, FirmwareConfig)
+            else firmware)
+        if len(per_robot) != n:
+            raise ParameterError(f"Arena firmware: need {n} configurations, got {len(per_robot)}")
+        self.firmware_configs = [firmware_config_for(rp, fc) for rp, fc
+                                 in zip(self.world.robot_params, per_robot, strict=True)]
         substep_ms = self.world.params.timing.substep_ms
         self._tick_ms = [fc.timing.tick_ms for fc in self.firmware_configs]
         if any(tick % substep_ms for tick in self._tick_ms):
@@ -113,8 +128,10 @@ class Arena:
         self.vision = VisionServer(self.vision_profile, n, self.rng)
         expected_latency = (self.link_params.latency_ms + self.link_params.jitter_ms // 2
                             + self.link_params.transmit_us(37) // 1000)
-        self.clients = [RobotClient(i, LinkEnd(self.links[i], self.world), command_rate,
-                                    link_latency_ms=expected_latency) for i in range(n)]
+        # RobotClients, unless someone put a stand-in in one's place (typed for that).
+        self.clients: list[ArenaClient] = [
+            RobotClient(i, LinkEnd(self.links[i], self.world), command_rate,
+                        link_latency_ms=expected_latency) for i in range(n)]
         self.hals: list[SimHal] = []
         self.firmwares: list[Firmware] = []
         self.latest_frame: VisionFrame | None = None

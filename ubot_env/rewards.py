@@ -67,7 +67,8 @@ class RewardAccumulator:
     def tick(self, possession: np.ndarray, duties: np.ndarray, tick_s: float) -> None:
         """Per-tick terms: possession and energy."""
         self.terms[:, 3] += possession * tick_s
-        self.terms[:, 4] -= (duties * duties).mean(axis=1) * tick_s
+        # The mean square duty, as sum / n: np.mean's own arithmetic without its overhead.
+        self.terms[:, 4] -= (duties * duties).sum(axis=1) / duties.shape[1] * tick_s
 
     def goal(self, team_sign: float) -> None:
         """A goal by the team of sign ``team_sign`` (+1 blue, −1 yellow)."""

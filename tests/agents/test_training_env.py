@@ -148,3 +148,80 @@ def test_make_team_takes_policy_files(tmp_path) -> None:
         make_team(str(tmp_path / "missing.zip"))
     with pytest.raises(ValueError, match="policy file"):
         make_team("champion")
+
+
+# --- self-play: the learner plays both teams ---------------------------------------------------
+@pytest.mark.parametrize("prior", [None, "baseline"])
+def test_self_play_has_four_rows_its_team_first_and_passes_the_checks(prior) -> None:
+    env = TeamEnv("self", prior=prior, rules=SHORT)
+    check_env(env, skip_render_check=True)
+    features = OBS_SIZE + (6 if prior else 0)
+    assert env.observation_space.shape == (4, features)
+    assert env.action_space.shape == (4, 6)
+    obs, info = env.reset(seed=3)
+    team, other = env.team, env.opponent_team
+    assert env.rows == (f"{team}_0", f"{team}_1", f"{other}_0", f"{other}_1")
+    assert info["row_teams"] == [team, team, other, other]
+    _, _, _, _, info = env.step(np.zeros((4, 6)))
+    assert info["agent_rewards"].shape == (4,) and info["reward_terms"].shape == (4, 5)
+    with pytest.raises(ValueError, match="plays itself"):
+        env.set_opponent("baseline")
+    with pytest.raises(ValueError, match=r"\(4, 6\)"):
+        env.step(np.zeros((2, 6)))
+
+
+def test_self_play_rows_are_each_robots_own_view_and_reward() -> None:
+    env = TeamEnv("self", scale_observations=False, rules=SHORT)
+    obs, _ = env.reset(seed=8)
+    match_obs = env._observations
+    for row, agent in enumerate(env.rows):
+        np.testing.assert_array_equal(obs[row], match_obs[agent].astype(np.float32))
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        obs, reward, _, _, info = env.step(rng.uniform(-1, 1, (4, 6)))
+    assert reward == pytest.approx(info["agent_rewards"][:2].mean())
+    goal_terms = info["reward_terms"][:, 0]  # a goal is +1 for one team, -1 for the other
+    assert goal_terms[0] == goal_terms[1] == -goal_terms[2] == -goal_terms[3]
+
+
+def test_a_zero_residual_in_self_play_is_the_baseline_against_itself() -> None:
+    def states(opponent: str) -> list[bytes]:
+        env = TeamEnv(opponent, team="blue", prior="baseline", rules=MatchRules(duration_s=4.0))
+        env.reset(seed=6)
+        rows = env.action_space.shape[0]
+        out, done = [], False
+        while not done:
+            _, _, terminated, truncated, _ = env.step(np.zeros((rows, 6)))
+            out.append(env.match.state().tobytes())
+            done = terminated or truncated
+        return out
+
+    assert states("self") == states("baseline")
+
+
+def test_shared_vec_env_in_self_play_gives_four_robots_a_match_each_its_own_score() -> None:
+    venv = SharedPolicyVecEnv(DummyVecEnv([lambda: TeamEnv("self", rules=SHORT)] * 2))
+    assert venv.robots_per_env == 4 and venv.num_envs == 8
+    venv.seed(1)
+    assert venv.reset().shape == (8, OBS_SIZE)
+    _, rewards, dones, infos = venv.step(np.zeros((8, 6)))
+    assert [i["robot"] for i in infos] == [0, 1, 2, 3] * 2
+    for k in range(2):
+        mine, theirs = infos[4 * k], infos[4 * k + 2]
+        assert mine["team"] != theirs["team"] and mine["score"] == theirs["score"][::-1]
+    assert venv._env_indices([5]) == [1]
+    venv.close()
+
+
+def test_self_play_trains_with_ppo_and_refuses_a_league() -> None:
+    with pytest.raises(ValueError, match="self"):
+        TrainConfig(opponent="self", league_every=1000)
+    config = TrainConfig(opponent="self", n_envs=1, n_steps=32, batch_size=128)
+    assert config.robots_per_match == 4
+    with pytest.raises(ValueError, match="batch_size"):
+        TrainConfig(opponent="self", n_envs=1, n_steps=16, batch_size=128)
+    venv = make_team_vec_env(1, "self", subprocess=False, **config.env_kwargs())
+    model = build_model(config, venv, None)
+    model.learn(128)
+    assert model.num_timesteps == 128
+    venv.close()
