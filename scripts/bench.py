@@ -7,14 +7,20 @@ On one core, each as µs per 20 ms tick, real-time factor and ratio to bare
 pymunk stepping the same bodies:
 
 * bare pymunk; the plant (drives, dribblers, ball); plant + four firmwares with
-  links and vision (``Arena``); the full 2v2 env with baseline actions; the env
-  with random actions;
+  links and vision (``Arena``); the full 2v2 env (``env.step``: physics, four
+  firmwares, vision, links, referee, observations, rewards) with baseline
+  actions, the same in plain Python (a subprocess with ``UBOT_PURE_PYTHON=1``,
+  to show what the mypyc build gives), and with random actions. The teams'
+  own time (the baseline's ``act``) is a column of its own, not the stack's;
 * PPO training (SB3, one match in process, one torch thread): robot-decisions
   per second, rollouts and updates together.
 
 Then, over both cores: SB3 ``SubprocVecEnv`` scaling (1 and 2 match processes,
-random actions), env ``reset`` time, and a pyinstrument profile of the env
-step with baseline actions (``--profile``, an HTML file, the top of it printed).
+random actions); PPO as training runs it (4 match processes, the residual on the
+baseline, n_steps 512, batch 1024, 5 epochs) against the baseline and in
+self-play, robot-decisions per second while collecting and overall (updates
+included); env ``reset`` time; and a pyinstrument profile of the env step with
+baseline actions (``--profile``, an HTML file, the top of it printed).
 Goals (issue 8): the full stack ≥ 100× real time on one core; PPO ≥ 3000
 robot-decisions/s over both cores.
 """
@@ -22,11 +28,16 @@ robot-decisions/s over both cores.
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from controllers import compiled
 from scripts.bench_arena import bench_arena, target_table
 from scripts.bench_env import bench_env
 from scripts.bench_physics import _duty_table, bench_bare, bench_plant
@@ -63,6 +74,69 @@ def bench_ppo(decisions: int) -> float:
     wall = time.perf_counter() - start
     env.close()
     return decisions / wall
+
+
+def bench_ppo_both_cores(opponent: str, rollouts: int, n_envs: int = 4) -> dict:
+    """PPO as ``agents.training`` runs it, over both cores (its torch threads by phase):
+    robot-decisions per second while collecting (rollouts only) and overall (with the
+    updates), after one warm-up rollout."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from agents.training import TrainConfig, UpdateThreads
+    from agents.training_env import make_team_vec_env
+
+    class RolloutClock(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.collecting = 0.0
+            self._began = 0.0
+
+        def _on_rollout_start(self) -> None:
+            self._began = time.perf_counter()
+
+        def _on_rollout_end(self) -> None:
+            self.collecting += time.perf_counter() - self._began
+
+        def _on_step(self) -> bool:
+            return True
+
+    torch.set_num_threads(1)
+    venv = make_team_vec_env(n_envs, opponent, seed=0, prior="baseline")
+    model = PPO("MlpPolicy", venv, n_steps=512, batch_size=1024, n_epochs=5, device="cpu",
+                seed=0, policy_kwargs={"net_arch": [256, 256]})
+    per_rollout = venv.num_envs * 512
+    model.learn(per_rollout)  # warm up: the workers' imports, the first rollout
+    clock = RolloutClock()
+    start = time.perf_counter()
+    threads = UpdateThreads(TrainConfig.torch_threads, TrainConfig.update_threads)
+    model.learn(rollouts * per_rollout, reset_num_timesteps=False, callback=[threads, clock])
+    wall = time.perf_counter() - start
+    venv.close()
+    decisions = rollouts * per_rollout
+    return {"collecting": decisions / clock.collecting, "overall": decisions / wall}
+
+
+def plain_python_row(seconds: float, repeats: int) -> dict:
+    """The env row with baseline actions in a subprocess that ignores the compiled build."""
+    code = ("import json; from scripts.bench import env_row; "
+            f"print(json.dumps(env_row('baseline', 'baseline', {seconds!r}, {repeats!r})))")
+    env = {**os.environ, compiled.PURE_ENV: "1"}
+    run = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, check=True)
+    return json.loads(run.stdout.splitlines()[-1])
+
+
+def env_row(blue: str, yellow: str, seconds: float, repeats: int) -> dict:
+    """The stack's µs per tick (``env.step`` alone), best of ``repeats`` matches, and the
+    teams' own µs per tick beside it."""
+    ticks = int(seconds / TICK_S)
+    bench_env(2.0, blue, yellow, 0, "ssl")  # warm up
+    runs = [bench_env(seconds, blue, yellow, seed, "ssl") for seed in range(repeats)]
+    wall, steps, in_step = min(runs, key=lambda run: run[2])
+    return {"us_per_tick": in_step / ticks * 1e6, "env_steps_per_s": steps / in_step,
+            "teams_us_per_tick": (wall - in_step) / ticks * 1e6}
 
 
 def bench_vec_scaling(n_envs: int, steps: int) -> float:
@@ -116,6 +190,8 @@ def main(argv: list[str] | None = None) -> dict:
                         help="robot-decisions of PPO training to time")
     parser.add_argument("--vec-steps", type=int, default=300,
                         help="env steps per match process in the scaling test")
+    parser.add_argument("--ppo-rollouts", type=int, default=3,
+                        help="timed PPO rollouts (after a warm-up one) over both cores")
     parser.add_argument("--profile", type=Path, default=Path("out/bench_profile.html"))
     parser.add_argument("--no-profile", action="store_true")
     parser.add_argument("--json", type=Path, help="also write the figures here")
@@ -127,13 +203,7 @@ def main(argv: list[str] | None = None) -> dict:
     duties = _duty_table(ticks)
     targets = target_table(ticks)
     bench_plant(50, duties)  # compile the plant's kernel and warm up
-    bench_env(2.0, "baseline", "baseline", 0, "ssl")
-
-    def env_row(blue: str, yellow: str) -> dict:
-        runs = [bench_env(args.seconds, blue, yellow, seed, "ssl")
-                for seed in range(args.repeats)]
-        wall, steps = min(runs)
-        return {"us_per_tick": wall / ticks * 1e6, "env_steps_per_s": steps / wall}
+    print(f"firmware and link modules: {compiled.state()}")
 
     rows: dict[str, dict] = {
         "bare pymunk": {"us_per_tick": best_us_per_tick(lambda: bench_bare(ticks), ticks,
@@ -142,9 +212,12 @@ def main(argv: list[str] | None = None) -> dict:
                                                   args.repeats)},
         "plant + 4 firmwares (Arena)": {"us_per_tick": best_us_per_tick(
             lambda: bench_arena(ticks, targets), ticks, args.repeats)},
-        "2v2 env, baseline actions": env_row("baseline", "baseline"),
-        "2v2 env, random actions": env_row("random", "random"),
+        "2v2 env, baseline actions": env_row("baseline", "baseline", args.seconds,
+                                             args.repeats),
     }
+    if compiled.state().active:
+        rows["  the same, plain Python"] = plain_python_row(args.seconds, args.repeats)
+    rows["2v2 env, random actions"] = env_row("random", "random", args.seconds, args.repeats)
     ppo = bench_ppo(args.ppo_decisions)
     # a decision is 5 ticks of one robot's match, shared by two robots: per tick of the match
     rows["PPO training (1 match)"] = {"us_per_tick": 1e6 / ppo * 2 * TICK_S / DECISION_S,
@@ -152,21 +225,32 @@ def main(argv: list[str] | None = None) -> dict:
     add_ratios(rows, TICK_S, {"ratio_to_bare": "bare pymunk"})
     print(f"one core, {args.seconds:.0f} s of match per row, best of {args.repeats}, ssl vision")
     print_table(rows, (*TIMING_COLUMNS, ("env steps/s", "env_steps_per_s", ".0f"),
+                       ("teams µs/tick", "teams_us_per_tick", ".1f"),
                        ("decisions/s", "decisions_per_s", ".0f")), name_width=30)
 
     one, two = (bench_vec_scaling(n, args.vec_steps) for n in (1, 2))
-    reset_s = bench_reset(5)
-    extra = {"vec_env_steps_per_s_1": one, "vec_env_steps_per_s_2": two,
-             "vec_scaling": two / one, "reset_ms": reset_s * 1e3,
-             "ppo_decisions_per_s_one_core": ppo}
     print(f"SB3 SubprocVecEnv, random actions: 1 process {one:.0f} env steps/s, "
           f"2 processes {two:.0f} ({two / one:.2f}×)")
+    ppo_runs = {name: bench_ppo_both_cores(opponent, args.ppo_rollouts)
+                for name, opponent in (("vs baseline", "baseline"), ("self-play", "self"))}
+    print("PPO over both cores (4 match processes, residual on the baseline), "
+          "robot-decisions/s:")
+    for name, rates in ppo_runs.items():
+        print(f"  {name:<12} collecting {rates['collecting']:6.0f}   overall (with updates) "
+              f"{rates['overall']:6.0f}")
+    reset_s = bench_reset(5)
     print(f"env reset: {reset_s * 1e3:.1f} ms")
-    report_goal("full 2v2 stack (baseline actions)",
+    extra = {"vec_env_steps_per_s_1": one, "vec_env_steps_per_s_2": two,
+             "vec_scaling": two / one, "reset_ms": reset_s * 1e3,
+             "ppo_decisions_per_s_one_core": ppo, "ppo_both_cores": ppo_runs,
+             "compiled": str(compiled.state())}
+    report_goal("full 2v2 stack (env.step, baseline actions)",
                 rows["2v2 env, baseline actions"]["real_time_factor"], GOAL_STACK_RTF)
-    best_two_cores = ppo * min(2.0, two / one)
-    print(f"PPO over both cores (one core's rate × the vec-env scaling): "
-          f"~{best_two_cores:.0f} robot-decisions/s (goal ≥ {GOAL_PPO_DECISIONS:.0f})")
+    best = max(ppo_runs.values(), key=lambda rates: rates["overall"])
+    print(f"goal: PPO ≥ {GOAL_PPO_DECISIONS:.0f} robot-decisions/s over both cores — "
+          f"{'met' if best['overall'] >= GOAL_PPO_DECISIONS else 'NOT met'} "
+          f"(best overall {best['overall']:.0f}, self-play; against the baseline "
+          f"{ppo_runs['vs baseline']['overall']:.0f})")
     if not args.no_profile:
         text = profile_env(min(args.seconds, 10.0), args.profile)
         lines = text.splitlines()

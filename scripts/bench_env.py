@@ -31,18 +31,27 @@ from ubot_env.soccer import UbotSoccer2v2
 GOAL_REAL_TIME = 50.0
 
 
-def bench_env(seconds: float, blue: str, yellow: str, seed: int, vision: str) -> tuple[float, int]:
-    """Wall seconds and env steps for one match of ``seconds`` (its one reset included)."""
+def bench_env(seconds: float, blue: str, yellow: str, seed: int,
+              vision: str) -> tuple[float, int, float]:
+    """Wall seconds and env steps for one match of ``seconds`` (its one reset included),
+    and the wall seconds inside ``env.step`` alone (the stack, without the teams' policies)."""
     env = UbotSoccer2v2(rules=MatchRules(duration_s=seconds), vision=vision)
     steps = 0
+    in_step = 0.0
+    step = env.step
 
-    def on_step(env_, infos) -> None:
-        nonlocal steps
+    def timed_step(actions):
+        nonlocal steps, in_step
+        begin = time.perf_counter()
+        out = step(actions)
+        in_step += time.perf_counter() - begin
         steps += 1
+        return out
 
+    env.step = timed_step
     start = time.perf_counter()
-    play_match(env, make_team(blue), make_team(yellow), seed=seed, on_step=on_step)
-    return time.perf_counter() - start, steps
+    play_match(env, make_team(blue), make_team(yellow), seed=seed)
+    return time.perf_counter() - start, steps, in_step
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -67,7 +76,7 @@ def main(argv: list[str] | None = None) -> dict:
     for blue, yellow in (("baseline", "baseline"), ("random", "random"), ("still", "still")):
         runs = [bench_env(args.seconds, blue, yellow, seed, args.vision)
                 for seed in range(args.repeats)]
-        wall, steps = min(runs)
+        wall, steps, _ = min(runs)
         rows[f"env, {blue} vs {yellow}"] = {"us_per_tick": wall / ticks * 1e6,
                                             "env_steps_per_s": steps / wall}
     add_ratios(rows, tick_ms / 1000.0, {"ratio_to_bare": "bare pymunk"})
