@@ -46,7 +46,8 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--total-steps", type=int, help="robot-decisions to train for")
     parser.add_argument("--n-envs", type=int, help="matches at once, one process each")
     parser.add_argument("--seed", type=int)
-    parser.add_argument("--opponent", help="baseline, still, random or a policy file")
+    parser.add_argument("--opponent",
+                        help="baseline, still, random, a policy file, or self (self-play)")
     parser.add_argument("--prior", choices=("baseline", "none"),
                         help="learn a residual on the baseline (or none: from scratch)")
     parser.add_argument("--eval-every", type=int, help="steps between evaluations (0: never)")
