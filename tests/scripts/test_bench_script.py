@@ -4,21 +4,26 @@ import json
 
 import pytest
 
+from controllers import compiled
 from scripts import bench
 
 
 @pytest.mark.slow
 def test_bench_prints_every_row_and_writes_json_and_a_profile(tmp_path, capsys) -> None:
     out = bench.main(["--seconds", "1", "--repeats", "1", "--ppo-decisions", "1024",
-                      "--vec-steps", "20", "--profile", str(tmp_path / "p.html"),
-                      "--json", str(tmp_path / "b.json")])
+                      "--vec-steps", "20", "--ppo-rollouts", "1",
+                      "--profile", str(tmp_path / "p.html"), "--json", str(tmp_path / "b.json")])
     rows = out["rows"]
+    plain = ["  the same, plain Python"] if compiled.state().active else []
     assert list(rows) == ["bare pymunk", "plant", "plant + 4 firmwares (Arena)",
-                          "2v2 env, baseline actions", "2v2 env, random actions",
+                          "2v2 env, baseline actions", *plain, "2v2 env, random actions",
                           "PPO training (1 match)"]
     for row in rows.values():
         assert row["us_per_tick"] > 0 and row["ratio_to_bare"] >= 0.5
+    assert rows["2v2 env, baseline actions"]["teams_us_per_tick"] > 0
     assert out["vec_env_steps_per_s_2"] > 0 and out["reset_ms"] > 0
+    for rates in out["ppo_both_cores"].values():
+        assert rates["collecting"] >= rates["overall"] > 0
     saved = json.loads((tmp_path / "b.json").read_text())
     assert saved["both_cores"]["vec_scaling"] == pytest.approx(out["vec_scaling"])
     assert (tmp_path / "p.html").stat().st_size > 1000
