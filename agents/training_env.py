@@ -126,7 +126,6 @@ class TeamEnv(gymnasium.Env):
         # One prior per learning team: each proposes for its own two robots.
         self.residuals = ([ResidualPrior(prior, residual_scale) for _ in range(teams)]
                           if prior is not None else [])
-        self.residual = self.residuals[0] if self.residuals else None
         if team not in (*TEAMS, "random"):
             raise ValueError(f"team must be 'blue', 'yellow' or 'random' (got {team!r})")
         if render_mode not in (None, "rgb_array"):
@@ -142,7 +141,7 @@ class TeamEnv(gymnasium.Env):
         low, high = space.low, space.high
         if self.scaler is not None:
             low, high = self.scaler(low), self.scaler(high)
-        if self.residual is not None:
+        if self.residuals:
             low = np.concatenate([low, -np.ones(PRIOR_FEATURES, np.float32)])
             high = np.concatenate([high, np.ones(PRIOR_FEATURES, np.float32)])
         rows = ROBOTS_PER_TEAM * teams

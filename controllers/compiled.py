@@ -70,13 +70,21 @@ class NativeState:
         return self.reason
 
 
+def _read_manifest() -> dict:
+    """The build's manifest; raises OSError or ValueError when missing or unreadable."""
+    manifest = json.loads(MANIFEST.read_text())
+    if not isinstance(manifest, dict):
+        raise ValueError("not a JSON object")
+    return manifest
+
+
 def _check() -> NativeState:
     if os.environ.get(PURE_ENV, "") not in ("", "0"):
         return NativeState(False, f"plain Python ({PURE_ENV} is set)")
     if not MANIFEST.is_file():
         return NativeState(False, "plain Python (no compiled build: run `make native`)")
     try:
-        manifest = json.loads(MANIFEST.read_text())
+        manifest = _read_manifest()
     except (OSError, ValueError) as error:
         return NativeState(False, f"plain Python (unreadable {MANIFEST}: {error})")
     if manifest.get("failed"):
@@ -99,7 +107,7 @@ def _check() -> NativeState:
 def is_failed_build_current() -> bool:
     """Whether the last build failed for exactly these sources (so retrying is pointless)."""
     try:
-        manifest = json.loads(MANIFEST.read_text())
+        manifest = _read_manifest()
     except (OSError, ValueError):
         return False
     return bool(manifest.get("failed")) and manifest.get("modules") == {

@@ -51,7 +51,6 @@ def _check_positive(owner: object, *names: str) -> None:
             raise _fail(owner, name, "must be finite and > 0", value)
 
 
-
 @dataclass(frozen=True, slots=True)
 class PidGains:
     """Gains and limits of one PID loop; units follow the loop (error unit -> output unit).

@@ -134,8 +134,10 @@ class VisionDelayLog:
 
     def oldest(self) -> tuple[float, float, float] | None:
         """The oldest logged pose, or None while the log is empty."""
-        if not self._size:
-            return None
+        return self._oldest_entry() if self._size else None
+
+    def _oldest_entry(self) -> tuple[float, float, float]:
+        """The oldest logged pose; the log must not be empty."""
         i = (self._head - self._size + 1) % self._capacity
         return (self._x[i], self._y[i], self._theta[i])
 
@@ -166,8 +168,7 @@ class VisionDelayLog:
             if self._initialised or not self._size:
                 self.ignored[TOO_OLD] += 1
                 return TOO_OLD
-            i = (self._head - self._size + 1) % self._capacity
-            logged = (self._x[i], self._y[i], self._theta[i])  # the oldest entry
+            logged = self._oldest_entry()
         ox, oy, otheta = logged
         # Sec. 3.2: fuse at the past time. C = V * O(tc)^-1.
         turn = theta - otheta

@@ -26,6 +26,7 @@ MAX_MM = 9999
 MAX_DEG = 180
 MAX_AGE_MS = 999
 
+
 class PacketError(ValueError):
     """A frame that cannot be encoded or decoded; ``reason`` is one of length, framing,
     syntax, range, checksum or type, for counting dropped frames."""

@@ -167,10 +167,11 @@ def _mm(kind: str, name: str, metres: Value) -> int:
         raise PacketError(f"{kind} packet: {name} = {metres!r} is not a finite number", "type")
     scaled = metres * 1000.0
     # Out of range before rounding: a huge metres value would overflow to inf here.
-    mm = 0
     if -MAX_MM - 1 < scaled < MAX_MM + 1:
         mm = int(scaled + 0.5) if scaled >= 0.0 else -int(0.5 - scaled)
-    if not -MAX_MM - 1 < scaled < MAX_MM + 1 or not -MAX_MM <= mm <= MAX_MM:
+    else:
+        mm = MAX_MM + 1  # beyond reach: fails the check below
+    if not -MAX_MM <= mm <= MAX_MM:
         raise PacketError(f"{kind} packet: {name} = {metres!r} m is outside +-9.999 m", "range")
     return mm
 

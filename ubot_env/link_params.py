@@ -16,7 +16,7 @@ BITS_PER_BYTE = 10  # UART 8N1: start + 8 data + stop
 
 @dataclass(frozen=True)
 class LinkParams:
-    baud: int = 115200  # bit/s; see the module docstring for why
+    baud: int = 115200  # bit/s; ubot_env.link's module docstring says why
     latency_ms: int = 8  # ms; ours: Bluetooth SPP round trips of 10–30 ms are typical
     jitter_ms: int = 4  # ms; each write adds uniform [0, jitter]
     loss: float = 0.0  # probability a write is lost whole (in the good state, with bursts)
