@@ -21,7 +21,7 @@ The bar a trained policy must clear (:attr:`EvaluationSummary.beats_opponent`):
 over at least ``BAR_MIN_MATCHES`` matches, the lower bound of the Wilson 95 %
 interval of its score rate ``(W + D/2) / N`` is above one half.
 
-``agents.match_runner`` plays the matches; ``scripts/evaluate.py`` writes what these
+``agents.evaluation_matches`` plays the matches; ``scripts/evaluate.py`` writes what these
 functions say.
 """
 
@@ -36,7 +36,7 @@ from statistics import NormalDist
 import numpy as np
 
 from agents.team import MatchResult
-from ubot_env.match import TEAMS
+from ubot_env.referee import TEAMS
 
 BAR_MIN_MATCHES = 200  # matches the bar needs before it can be met (the issue's)
 BAR_CONFIDENCE = 0.95  # the bar's interval, whatever confidence the summary reports

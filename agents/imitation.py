@@ -31,7 +31,7 @@ from agents.baseline import BaselineTeam
 from agents.registry import make_team
 from agents.residual import ObservationScaler
 from agents.team import TeamSpec
-from ubot_env.match import MatchRules
+from ubot_env.referee import MatchRules
 from ubot_env.soccer import UbotSoccer2v2
 
 

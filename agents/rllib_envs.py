@@ -30,7 +30,7 @@ from pettingzoo import ParallelEnv
 
 from agents.rllib_team import MODULE_ID  # noqa: F401 (the policy these envs train)
 from agents.training_env import ACTION_SIZE, ObservationScaler, TeamEnv
-from ubot_env.match import TEAMS, MatchRules
+from ubot_env.referee import TEAMS, MatchRules
 from ubot_env.rewards import RewardWeights
 from ubot_env.soccer import AGENTS, UbotSoccer2v2
 

@@ -14,9 +14,9 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from ubot_env.match import TEAMS
 from ubot_env.observation import ActionCodec
 from ubot_env.params import BallParams, FieldParams, RobotParams
+from ubot_env.referee import TEAMS
 from ubot_env.soccer import UbotSoccer2v2
 
 Observations = dict[str, np.ndarray]

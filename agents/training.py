@@ -19,7 +19,7 @@ and is saved beside its outputs, so a run can be repeated or resumed:
   only the value function for the first rollouts;
 * **what it logs**: TensorBoard scalars of every reward term per robot-step,
   goals for and against and the match results seen in training, and a
-  periodic evaluation against the baseline (``agents.match_runner``), which
+  periodic evaluation against the baseline (``agents.evaluation_matches``), which
   also keeps the best policy so far;
 * checkpoints every ``checkpoint_every`` steps and when stopped (Ctrl-C, SIGTERM), each a
   policy file written whole; a run resumes from its own folder and config
@@ -49,7 +49,8 @@ from typing import Any
 from agents.learned import POLICY_INFO_KEY, read_policy_info, save_policy
 from agents.registry import SELF_PLAY, TEAM_NAMES
 from agents.residual import PRIORS, RESIDUAL_SCALE
-from ubot_env.config import (
+from ubot_env.files import write_atomically
+from ubot_env.param_checks import (
     ParameterError,
     require,
     require_finite,
@@ -58,7 +59,6 @@ from ubot_env.config import (
     require_positive,
     require_range,
 )
-from ubot_env.files import write_atomically
 from ubot_env.rewards import REWARD_TERMS, RewardWeights
 from ubot_env.vision import VISION_PROFILES
 
@@ -88,7 +88,7 @@ def team_problem(spec: object) -> str | None:
 class TrainConfig:
     """Everything one training run needs (see the module docstring); TOML keys are the
     field names. Every field is checked at construction: a bad value raises a
-    :class:`~ubot_env.config.ParameterError` naming it."""
+    :class:`~ubot_env.param_checks.ParameterError` naming it."""
 
     algorithm: str = "PPO"
     total_steps: int = 2_000_000  # robot-decisions
@@ -157,7 +157,7 @@ class TrainConfig:
         require_range(self, "league_share", 0.0, 1.0)
         if self.target_kl is not None:
             require_positive(self, "target_kl")
-        from ubot_env.match import MatchRules
+        from ubot_env.referee import MatchRules
 
         MatchRules(duration_s=self.match_s)  # a match length the rules take
         problem = team_problem(self.opponent) if self.opponent != SELF_PLAY else None
@@ -234,7 +234,7 @@ class TrainConfig:
         return self.opponent
 
     def env_kwargs(self) -> dict:
-        from ubot_env.match import MatchRules
+        from ubot_env.referee import MatchRules
 
         return {"vision": self.vision, "rules": MatchRules(duration_s=self.match_s),
                 "reward_weights": RewardWeights(**self.reward), "prior": self.prior,
@@ -441,7 +441,7 @@ def clone_baseline(model: Any, config: TrainConfig, out: Path) -> dict:
 
 def evaluate_policy(path: str | Path, config: TrainConfig):
     """``config.eval_matches`` matches of the policy at ``path`` against the baseline."""
-    from agents.match_runner import EvaluationConfig, evaluate
+    from agents.evaluation_matches import EvaluationConfig, evaluate
 
     run = evaluate(EvaluationConfig(policy=str(path), opponent="baseline",
                                     matches=config.eval_matches, seed=10_000,

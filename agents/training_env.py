@@ -45,7 +45,7 @@ from agents.residual import (  # noqa: F401 (re-exported)
     ResidualPrior,
 )
 from agents.team import TeamPolicy, TeamSpec
-from ubot_env.match import TEAMS, other_team
+from ubot_env.referee import TEAMS, other_team
 from ubot_env.rewards import REWARD_TERMS
 from ubot_env.soccer import UbotSoccer2v2
 

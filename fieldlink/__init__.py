@@ -8,7 +8,7 @@
 - :mod:`fieldlink.clock`: the wall clock both ends keep time by, with a speed factor.
 - :mod:`fieldlink.field_team`: one team's team server on that I/O, running a policy.
 - :mod:`fieldlink.field_robot`: one robot on that I/O, for step-by-step tools (the PID tuner).
-- :mod:`fieldlink.sim_field`: simulated U-bots behind pseudo-terminals and a vision feed,
+- :mod:`fieldlink.simulated_field`: simulated U-bots behind pseudo-terminals and a vision feed,
   so the field code runs against the simulator exactly as against hardware.
 
 Needs the ``field`` extra (pyserial, protobuf): ``pip install -e ".[field]"``.

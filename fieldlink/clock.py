@@ -3,7 +3,7 @@
 On the field everything runs in real time: the robots' firmware ticks on its own crystal,
 SSL-Vision stamps frames on the vision computer, and the team server counts integer ms on
 its monotonic clock (``time.monotonic``, never the settable wall time). A simulated field
-(:mod:`fieldlink.sim_field`) paces its physics to the same kind of clock; with ``speed`` > 1
+(:mod:`fieldlink.simulated_field`) paces its physics to the same kind of clock; with ``speed`` > 1
 both ends count simulated ms ``speed`` times as fast as real ones, so a match can run
 faster than real time as long as both are given the same factor (the team server's 60
 commands a second, the robots' 20 ms periods and the vision latency all stay in simulated

@@ -3,7 +3,7 @@
 :class:`FieldTeamServer` does for one team what ``UbotSoccer2v2`` does for its agents, with
 the same parts: a ``RobotClient`` per robot (on any ``Transport``: a
 ``fieldlink.serial_transport.SerialTransport`` on the field, or a pseudo-terminal to
-``fieldlink.sim_field``), the env's ``VisionTracker`` and ``ObservationBuilder`` for the
+``fieldlink.simulated_field``), the env's ``VisionTracker`` and ``ObservationBuilder`` for the
 49-entry observations, its ``ActionCodec`` for the actions, and the env's rules for ball
 handling (one kick per "now", "on_ball" re-armed after the robot had the ball). So a
 ``TeamPolicy`` trained or scripted in the simulator runs unchanged on a field::
@@ -35,8 +35,7 @@ from controllers import FirmwareConfig
 from controllers.packet_types import KICK_NONE, VALID_BALL, VALID_TARGET, PacketError
 from controllers.packets import CommandPacket, StatusPacket, encode_command
 from fieldlink.clock import ScaledClock
-from ubot_env.link import LinkParams
-from ubot_env.match import TEAM_SIGN, TEAMS
+from ubot_env.bluetooth_link import LinkParams
 from ubot_env.observation import (
     ACTION_SIZE,
     ActionCodec,
@@ -44,6 +43,7 @@ from ubot_env.observation import (
     VisionTracker,
 )
 from ubot_env.params import FieldParams
+from ubot_env.referee import TEAM_SIGN, TEAMS
 from ubot_env.team_server import RobotClient, Transport, apply_command
 from ubot_env.vision import VisionFrame
 

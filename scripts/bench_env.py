@@ -27,7 +27,7 @@ from scripts.bench_table import (
     report_goal,
     write_json,
 )
-from ubot_env.match import MatchRules
+from ubot_env.referee import MatchRules
 from ubot_env.soccer import UbotSoccer2v2
 from ubot_env.vision import VISION_PROFILES
 

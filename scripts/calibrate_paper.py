@@ -23,7 +23,7 @@ DEFAULT_STORAGE = "sqlite:///out/calibration.db"
 
 def _storage(parser: cli.ArgumentParser, url: str | None) -> str:
     """The storage URL, checked before any trial (the default's folder is made)."""
-    from ubot_env.tuning_search import storage_problem
+    from ubot_env.tuning.search import storage_problem
 
     if url is None:
         Path("out").mkdir(exist_ok=True)
@@ -40,7 +40,7 @@ def _open(parser: cli.ArgumentParser, storage: str, name: str, create: bool):
     from sqlalchemy.engine import make_url
     from sqlalchemy.exc import SQLAlchemyError
 
-    from ubot_env.tuning_search import shown_url
+    from ubot_env.tuning.search import shown_url
 
     parsed = make_url(storage)
     if not create and parsed.get_backend_name() == "sqlite" and \

@@ -9,7 +9,7 @@ A policy is anything ``agents.registry.make_team`` accepts (``baseline``, ``stil
 ``2j`` and ``2j + 1`` use seed ``seed + j``, the policy (A) blue in the first
 and yellow in the second, so start-position luck cancels (with N odd the last
 match is unpaired); everything is counted from A's side. The matches run on
-``--workers`` processes (``agents.match_runner.evaluate``), each playing a
+``--workers`` processes (``agents.evaluation_matches.evaluate``), each playing a
 match from scratch, so the results do not depend on the number of workers.
 Written to ``--out``: ``matches.jsonl`` (the config, then each match as it
 ends, so an interrupted evaluation keeps what it played and ``--resume`` plays
@@ -43,7 +43,7 @@ from rich.progress import (
 )
 
 from agents.evaluation import MatchRecord, Tally, markdown_table, summarise
-from agents.match_runner import EvaluationConfig, GifRequest, evaluate, match_env_settings
+from agents.evaluation_matches import EvaluationConfig, GifRequest, evaluate, match_env_settings
 from agents.registry import make_team
 from scripts import cli
 from ubot_env.vision import VISION_PROFILES

@@ -24,9 +24,9 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from agents.registry import TEAM_NAMES, make_team
 from agents.team import TeamPolicy, play_match
 from scripts import cli
-from ubot_env.config import ParameterError
-from ubot_env.match import MatchRules
+from ubot_env.param_checks import ParameterError
 from ubot_env.params import WorldParams
+from ubot_env.referee import MatchRules
 from ubot_env.soccer import UbotSoccer2v2
 from ubot_env.video import VIDEO_SUFFIXES, video_problem, write_video
 from ubot_env.vision import VISION_PROFILES

@@ -19,11 +19,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from fieldlink.clock import ScaledClock
-from fieldlink.sim_field import FIELD_WATCHDOG_MS, SimulatedField, field_firmware
+from fieldlink.simulated_field import FIELD_WATCHDOG_MS, SimulatedField, field_firmware
 from fieldlink.ssl_vision import VisionIds
 from fieldlink.vision_udp import VisionAddress
 from scripts import cli
-from ubot_env.match import MatchRules
+from ubot_env.referee import MatchRules
 from ubot_env.soccer import AGENTS
 from ubot_env.vision import VISION_PROFILES
 

@@ -28,9 +28,9 @@ import numpy as np
 from agents.registry import TEAM_NAMES, make_team
 from agents.team import TeamSpec
 from scripts import cli
-from ubot_env.config import ParameterError
-from ubot_env.match import TEAMS, MatchRules
+from ubot_env.param_checks import ParameterError
 from ubot_env.params import WorldParams
+from ubot_env.referee import TEAMS, MatchRules
 from ubot_env.soccer import UbotSoccer2v2
 from ubot_env.vision import VISION_PROFILES
 from ubot_env.world import robot_outline

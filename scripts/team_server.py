@@ -34,7 +34,7 @@ from contextlib import ExitStack, contextmanager
 from agents.registry import make_team
 from agents.team import TeamSpec, play_match
 from scripts import cli
-from ubot_env.match import TEAMS, MatchRules
+from ubot_env.referee import TEAMS, MatchRules
 from ubot_env.vision import VISION_PROFILES
 
 OPEN_TIMEOUT_S = 10.0  # s; an rfcomm port can take seconds to open while Bluetooth connects

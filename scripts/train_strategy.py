@@ -39,7 +39,7 @@ from agents.training import (
     train,
 )
 from scripts import cli
-from ubot_env.config import ParameterError
+from ubot_env.param_checks import ParameterError
 
 DEFAULT_OUT = Path("out/train/run")
 

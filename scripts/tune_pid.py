@@ -34,8 +34,9 @@ from controllers import FirmwareConfig
 from controllers.config import LOOP_NAMES
 from controllers.pid import PidGains
 from scripts import cli
-from ubot_env import classical_tuning, tuning_search
-from ubot_env.tuning_search import SearchSetup
+from ubot_env.tuning import classical as classical_tuning
+from ubot_env.tuning import search as tuning_search
+from ubot_env.tuning.search import SearchSetup
 from ubot_env.vision import VISION_PROFILES
 
 
@@ -124,7 +125,9 @@ def main(argv: list[str] | None = None) -> None:
     if args.no_report:
         return
 
-    from ubot_env import tuning_report  # matplotlib: only once there is a report to make
+    from ubot_env.tuning import (
+        report as tuning_report,  # matplotlib: only once there is a report to make
+    )
 
     console.print(f"validating the {args.validate} best trials on "
                   f"{args.validation_seeds} fresh seeds ...")
@@ -293,7 +296,7 @@ def _write_gains(path: Path, gains: dict[str, PidGains],
 
 def _shaping(config: FirmwareConfig) -> dict[str, float]:
     """The set-point shaping a search may set, as ``config`` has it."""
-    from ubot_env.pid_tuning import SHAPING_RANGES
+    from ubot_env.tuning.env import SHAPING_RANGES
 
     return {name: getattr(config.limits, name) for name in SHAPING_RANGES}
 

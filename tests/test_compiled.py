@@ -11,7 +11,7 @@ import pytest
 
 import controllers.firmware
 import ubot_compiled as compiled
-import ubot_env.link
+import ubot_env.bluetooth_link
 from ubot_compiled import build
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -23,8 +23,8 @@ import numpy as np
 from agents.registry import make_team
 from agents.team import play_match
 import ubot_compiled as compiled
-from ubot_env.link import LinkParams
-from ubot_env.match import MatchRules
+from ubot_env.bluetooth_link import LinkParams
+from ubot_env.referee import MatchRules
 from ubot_env.soccer import UbotSoccer2v2
 
 digest = hashlib.sha256()
@@ -60,7 +60,7 @@ def test_compiled_and_plain_python_play_the_same_matches_bit_for_bit():
 
 def test_a_current_build_is_the_one_in_use():
     _need_compiled()
-    for module in (controllers.firmware, ubot_env.link):
+    for module in (controllers.firmware, ubot_env.bluetooth_link):
         assert module.__file__.endswith(compiled.extension_suffix()), module.__file__
         assert Path(module.__file__).is_relative_to(compiled.NATIVE_DIR)
 
@@ -139,7 +139,7 @@ import warnings, json, sys
 import ubot_compiled
 warnings.simplefilter("always")
 with warnings.catch_warnings(record=True) as caught:
-    import controllers.firmware, ubot_env.link  # both packages ask; one warning
+    import controllers.firmware, ubot_env.bluetooth_link  # both packages ask; one warning
     ubot_compiled.state(); ubot_compiled.state()
 print(json.dumps([str(w.message) for w in caught if w.category is
                   ubot_compiled.NativeBuildWarning]))

@@ -36,7 +36,7 @@ COMPILED_MODULES = (
     "controllers.packets",  # the codec; its value classes stay in packet_types
     "controllers.link",
     "controllers.firmware",
-    "ubot_env.link",
+    "ubot_env.bluetooth_link",
     "ubot_env.sim_hal",
     "ubot_env.team_server",
     "ubot_env.arena",

@@ -13,7 +13,7 @@ ubot_compiled.activate(__name__, __path__)  # before any compiled module is impo
 
 GYMNASIUM_IDS = {"UbotSoccerSingle-v0": "ubot_env.single_agent:UbotSoccerSingle",
                  "UbotSoccerScore-v0": "ubot_env.single_agent:make_score_env",
-                 "UbotPidTuning-v0": "ubot_env.pid_tuning:UbotPidTuning"}
+                 "UbotPidTuning-v0": "ubot_env.tuning.env:UbotPidTuning"}
 
 for _id, _entry in GYMNASIUM_IDS.items():
     if _id not in gymnasium.envs.registration.registry:

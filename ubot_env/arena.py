@@ -26,8 +26,8 @@ from mypy_extensions import mypyc_attr
 
 from controllers import Firmware, FirmwareConfig
 from controllers.config import Geometry
-from ubot_env.config import ParameterError
-from ubot_env.link import BluetoothLink, LinkParams
+from ubot_env.bluetooth_link import BluetoothLink, LinkParams
+from ubot_env.param_checks import ParameterError
 from ubot_env.params import RobotParams, WorldParams
 from ubot_env.sim_hal import SimHal
 from ubot_env.team_server import RobotClient
@@ -50,7 +50,7 @@ def firmware_config_for(robot: RobotParams, base: FirmwareConfig | None = None) 
 
 class ArenaClient(Protocol):
     """What the arena drives at each substep: a ``RobotClient``, or something standing in
-    for one (``fieldlink.sim_field`` puts a serial-port bridge in a client's place)."""
+    for one (``fieldlink.simulated_field`` puts a serial-port bridge in a client's place)."""
 
     next_command_ms: int
 

@@ -21,7 +21,7 @@ import numpy as np
 from controllers import FirmwareConfig
 from controllers.config import Link
 from ubot_env.arena import Arena
-from ubot_env.link import LinkParams
+from ubot_env.bluetooth_link import LinkParams
 from ubot_env.section4 import HEADING_OFFSETS, MoveTrial, move_directions, run_move
 from ubot_env.vision import VisionProfile, vision_profile
 

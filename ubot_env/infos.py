@@ -15,7 +15,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from ubot_env.match import EVENT_KINDS
+from ubot_env.referee import EVENT_KINDS
 from ubot_env.rewards import REWARD_TERMS
 
 INFO_FORMATS = ("rich", "flat")

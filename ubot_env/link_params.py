@@ -1,7 +1,7 @@
-"""The Bluetooth link's parameters (see ``ubot_env.link``), in plain Python.
+"""The Bluetooth link's parameters (see ``ubot_env.bluetooth_link``), in plain Python.
 
-``ubot_env.link`` may be compiled by mypyc (``ubot_compiled.build``); a parameter
-class that users build keeps its own validation here either way. ``ubot_env.link``
+``ubot_env.bluetooth_link`` may be compiled by mypyc (``ubot_compiled.build``); a parameter
+class that users build keeps its own validation here either way. ``ubot_env.bluetooth_link``
 re-exports it.
 """
 
@@ -9,14 +9,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ubot_env.config import require, require_int, require_range
+from ubot_env.param_checks import require, require_int, require_range
 
 BITS_PER_BYTE = 10  # UART 8N1: start + 8 data + stop
 
 
 @dataclass(frozen=True)
 class LinkParams:
-    baud: int = 115200  # bit/s; ubot_env.link's module docstring says why
+    baud: int = 115200  # bit/s; ubot_env.bluetooth_link's module docstring says why
     # One way through an HC-05-class Bluetooth 2.0 serial-port (SPP) bridge: the radio
     # sends in 0.625 ms slots, but a module's UART buffering and the stacks at both ends
     # add tens of ms. Free2move's module FAQ: ~25-40 ms for the first packet of a burst;

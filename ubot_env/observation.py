@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ubot_env.match import Pose
 from ubot_env.params import FieldParams
+from ubot_env.referee import Pose
 from ubot_env.vision import VisionFrame
 
 AGE_CAP = 5.0  # s; ages (and never-seen objects) read as this at most

@@ -5,7 +5,7 @@ omni-wheel robot somewhat larger than the SSL's 180 mm limit, started from the
 public figures for such parts (docs/design.md) and later calibrated so that the closed loop
 reproduces the paper's Section 4. Every constant says its unit and where it
 came from. All classes are frozen; derive changed copies with
-:func:`ubot_env.config.override`, which fails on names that do not exist, and
+:func:`ubot_env.param_checks.override`, which fails on names that do not exist, and
 any impossible value fails at construction naming the field.
 """
 
@@ -17,15 +17,15 @@ from dataclasses import field as dc_field
 
 import numpy as np
 
-from ubot_env.config import (
+from ubot_env.kicker import KICKER_DRIVERS, KickerDriver, SolenoidParams, speed_table
+from ubot_env.manufacturing import ManufacturingTolerances, RobotBuild, combined
+from ubot_env.param_checks import (
     require,
     require_int,
     require_non_negative,
     require_positive,
     require_range,
 )
-from ubot_env.kicker import KICKER_DRIVERS, KickerDriver, SolenoidParams, speed_table
-from ubot_env.manufacturing import ManufacturingTolerances, RobotBuild, combined
 
 GRAVITY = 9.81  # m/s²; standard gravity
 

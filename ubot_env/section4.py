@@ -36,11 +36,11 @@ import numpy as np
 
 from controllers import FirmwareConfig
 from ubot_env.arena import Arena
-from ubot_env.config import override
 from ubot_env.envelope import Envelope, MoveBound, measure_envelope, move_bounds
 from ubot_env.manufacturing import ManufacturingTolerances
+from ubot_env.param_checks import override
 from ubot_env.params import RobotParams
-from ubot_env.tuning_session import LinkTuningSession
+from ubot_env.tuning.session import LinkTuningSession
 from ubot_env.vision import VisionProfile, vision_profile
 
 REACH_RADIUS = 0.05  # m; the paper's "within 50 mm of the destination"

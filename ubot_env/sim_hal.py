@@ -3,14 +3,14 @@
 The firmware in ``controllers/`` runs unchanged on top of this: its encoders are
 the plant's motor-shaft counters in a 16-bit register that wraps, its clock is
 the simulation time since this robot booted, and its UART is one end of a
-:class:`~ubot_env.link.BluetoothLink`.
+:class:`~ubot_env.bluetooth_link.BluetoothLink`.
 """
 
 from __future__ import annotations
 
 from mypy_extensions import mypyc_attr
 
-from ubot_env.link import BluetoothLink
+from ubot_env.bluetooth_link import BluetoothLink
 from ubot_env.world import World
 
 ENCODER_MASK = 0xFFFF  # the STM32 timers count encoders in 16-bit registers

@@ -23,7 +23,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from ubot_env.match import MatchRules
+from ubot_env.referee import MatchRules
 from ubot_env.soccer import AGENTS, UbotSoccer2v2
 
 OthersPolicy = Callable[[dict[str, np.ndarray]], dict[str, np.ndarray]]

@@ -21,18 +21,8 @@ from pettingzoo.utils.conversions import parallel_to_aec
 
 from controllers import FirmwareConfig
 from ubot_env.arena import Arena
-from ubot_env.config import ParameterError
+from ubot_env.bluetooth_link import LinkParams
 from ubot_env.infos import INFO_FORMATS, flat_info
-from ubot_env.link import LinkParams
-from ubot_env.match import (
-    TEAM_SIGN,
-    TEAMS,
-    MatchEvent,
-    MatchRules,
-    Referee,
-    check_placement,
-    other_team,
-)
 from ubot_env.observation import (
     ACTION_FIELDS,
     ACTION_SIZE,
@@ -43,7 +33,17 @@ from ubot_env.observation import (
     observation_bounds,
     observation_table,
 )
+from ubot_env.param_checks import ParameterError
 from ubot_env.params import FieldParams, RobotParams, WorldParams
+from ubot_env.referee import (
+    TEAM_SIGN,
+    TEAMS,
+    MatchEvent,
+    MatchRules,
+    Referee,
+    check_placement,
+    other_team,
+)
 from ubot_env.render import BLUE, YELLOW, FieldRenderer, Ghost
 from ubot_env.rewards import REWARD_TERMS, RewardAccumulator, RewardWeights
 from ubot_env.team_server import apply_command
@@ -111,7 +111,7 @@ class UbotSoccer2v2(ParallelEnv):
     unweighted value is in ``info[agent]["reward_terms"]``.
 
     ## Starting state and match rules
-    See ``ubot_env.match``: kick-off formation (the kicking team's first robot
+    See ``ubot_env.referee``: kick-off formation (the kicking team's first robot
     behind the ball; ``first_kickoff`` random by default), goal = whole ball past
     the goal line between the posts, then kick-off by the team that conceded;
     a ball out is put back 0.15 m inside where it left, clear of robots; a ball

@@ -37,8 +37,8 @@ from controllers.packets import (
 )
 from controllers.tuning_client import TuningClient
 from ubot_env.ball_intent import BallIntent  # noqa: F401 - re-exported
-from ubot_env.match import from_team_frame, to_team_frame
 from ubot_env.observation import TeamCommand
+from ubot_env.referee import from_team_frame, to_team_frame
 
 KICK_WHEN = {"now": KICK_NOW, "on_ball": KICK_ON_BALL}
 BALL_RESEND_MS = 100  # ms; several status round trips (20 ms period + two link latencies)

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ubot_env.config import (
+from ubot_env.param_checks import (
     require,
     require_int,
     require_non_negative,

@@ -8,7 +8,7 @@ supersuit = pytest.importorskip("supersuit", reason="needs the ecosystem extra (
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from ubot_env.match import MatchRules  # noqa: E402
+from ubot_env.referee import MatchRules  # noqa: E402
 from ubot_env.soccer import parallel_env  # noqa: E402
 
 

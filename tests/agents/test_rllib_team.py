@@ -18,7 +18,7 @@ from ray.rllib.algorithms.ppo import PPOConfig  # noqa: E402
 from ray.rllib.core.columns import Columns  # noqa: E402
 from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig  # noqa: E402
 
-from agents.match_runner import match_team  # noqa: E402
+from agents.evaluation_matches import match_team  # noqa: E402
 from agents.registry import make_team  # noqa: E402
 from agents.rllib_envs import (  # noqa: E402
     LEARNER_AGENTS,
@@ -38,8 +38,8 @@ from agents.rllib_team import (  # noqa: E402
 from agents.rllib_training import ClusterTooSmall, RllibTrainConfig, check_cpus  # noqa: E402
 from agents.team import StillTeam, TeamSpec, play_match  # noqa: E402
 from agents.training_env import ObservationScaler, TeamEnv  # noqa: E402
-from ubot_env.match import MatchRules  # noqa: E402
 from ubot_env.observation import OBS_SIZE  # noqa: E402
+from ubot_env.referee import MatchRules  # noqa: E402
 from ubot_env.soccer import AGENTS, UbotSoccer2v2  # noqa: E402
 
 SHORT = MatchRules(duration_s=1.0)
@@ -208,7 +208,7 @@ def test_rllib_team_checks_the_match_it_plays(untrained_checkpoint, tmp_path) ->
 
 
 def test_match_runner_reloads_a_checkpoint_saved_again(untrained_checkpoint) -> None:
-    from agents.match_runner import _stamp
+    from agents.evaluation_matches import _stamp
 
     before = _stamp(str(untrained_checkpoint))
     info = json.loads((untrained_checkpoint / "ubot_policy.json").read_text())

@@ -5,11 +5,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from agents.evaluation_matches import EvaluationConfig, evaluate
 from agents.learned import SHIPPED_POLICY, LearnedTeam, read_policy_info
-from agents.match_runner import EvaluationConfig, evaluate
 from agents.registry import make_team
 from agents.team import TeamSpec, play_match
-from ubot_env.match import MatchRules
+from ubot_env.referee import MatchRules
 from ubot_env.soccer import UbotSoccer2v2
 
 SHIPPED = Path(__file__).resolve().parents[2] / "agents" / "policies" / "residual_ppo.zip"

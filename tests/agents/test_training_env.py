@@ -17,8 +17,8 @@ from agents.training_env import (
     TeamEnv,
     make_team_vec_env,
 )
-from ubot_env.match import MatchRules
 from ubot_env.observation import OBS_SIZE
+from ubot_env.referee import MatchRules
 from ubot_env.rewards import REWARD_TERMS
 from ubot_env.soccer import UbotSoccer2v2
 

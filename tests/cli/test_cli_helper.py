@@ -59,7 +59,7 @@ def main(argv):
     a = p.parse_args(argv)
     if a.what == "usage": raise cli.UsageError("--what: not like that")
     if a.what == "param":
-        from ubot_env.match import MatchRules
+        from ubot_env.referee import MatchRules
         MatchRules(duration_s=-1)
     if a.what == "crash": raise RuntimeError("boom")
     if a.what == "sleep":

@@ -51,7 +51,7 @@ def test_tune_pid_refuses_a_mistake_before_any_trial(tune_runs, index) -> None:
 def test_tune_pid_refuses_to_join_a_study_that_searches_something_else(tool, tmp_path) -> None:
     import optuna
 
-    from ubot_env.tuning_search import SearchSetup
+    from ubot_env.tuning.search import SearchSetup
 
     url = f"sqlite:///{tmp_path / 'study.db'}"
     study = optuna.create_study(storage=url, study_name="shared")

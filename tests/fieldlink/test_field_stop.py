@@ -10,7 +10,7 @@ from controllers.packet_types import KICK_NONE, VALID_BALL, VALID_TARGET
 from controllers.packets import StatusPacket, decode_command
 from fieldlink.clock import ScaledClock
 from fieldlink.field_team import STOP_REPEATS, stop_command, stop_robots
-from fieldlink.sim_field import FIELD_WATCHDOG_MS, SimulatedField
+from fieldlink.simulated_field import FIELD_WATCHDOG_MS, SimulatedField
 from ubot_env.team_server import RobotClient
 
 

@@ -6,8 +6,8 @@ import pytest
 from agents.baseline import BaselineTeam
 from agents.team import TeamSpec
 from fieldlink.field_team import FieldTeamServer
-from ubot_env.match import MatchRules
 from ubot_env.observation import OBS_INDEX
+from ubot_env.referee import MatchRules
 from ubot_env.soccer import UbotSoccer2v2
 
 # What a field's team server cannot know without a referee box, and the env does.

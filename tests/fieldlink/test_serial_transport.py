@@ -8,7 +8,7 @@ import pytest
 from controllers.link import FrameParser
 from controllers.packets import CommandPacket, StatusPacket, encode_status
 from fieldlink.serial_transport import SerialParams, SerialTransport
-from fieldlink.sim_field import PtyPort
+from fieldlink.simulated_field import PtyPort
 from tests.fieldlink.field_helpers import wait_for
 from ubot_env.team_server import RobotClient
 

@@ -1,6 +1,6 @@
 """scripts/evaluate.py end to end on two short matches (one seed, both colours): the files it
 writes, their consistency, the same results on one worker or two, and how it describes the
-seeds. The runner itself is tested in tests/agents/test_match_runner.py."""
+seeds. The runner itself is tested in tests/agents/test_evaluation_matches.py."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import imageio.v3 as iio
 import pytest
 
 from agents.evaluation import EvaluationSummary, MatchRecord, summarise
-from agents.match_runner import EvaluationConfig
+from agents.evaluation_matches import EvaluationConfig
 from scripts import evaluate
 
 SHORT = ["--policy", "baseline", "--opponent", "still", "--matches", "2", "--duration", "3",
@@ -81,7 +81,7 @@ def test_a_gif_failure_keeps_every_result(tmp_path, monkeypatch) -> None:
 
 
 def test_the_runner_keeps_a_match_whose_gif_fails(tmp_path, monkeypatch) -> None:
-    from agents import match_runner
+    from agents import evaluation_matches as match_runner
 
     def broken(*_args, **_kwargs):
         raise OSError(28, "No space left on device")

@@ -13,10 +13,10 @@ if importlib.util.find_spec("serial") is None or importlib.util.find_spec("googl
         is None:
     pytest.skip("needs the field extra (pyserial, protobuf)", allow_module_level=True)
 
-from fieldlink.sim_field import SimulatedField  # noqa: E402
+from fieldlink.simulated_field import SimulatedField  # noqa: E402
 from scripts import sim_field, team_server  # noqa: E402
 from tests.fieldlink.field_helpers import loopback_vision_address  # noqa: E402
-from ubot_env.match import MatchRules  # noqa: E402
+from ubot_env.referee import MatchRules  # noqa: E402
 
 
 def test_sim_mode_plays_a_match_in_process(capsys) -> None:

@@ -12,7 +12,7 @@ for _module in ("serial", "google.protobuf", "optuna", "control"):
         pytest.skip(f"needs {_module} (the field and tune extras)", allow_module_level=True)
 
 from controllers import FirmwareConfig  # noqa: E402
-from fieldlink.sim_field import SimulatedField  # noqa: E402
+from fieldlink.simulated_field import SimulatedField  # noqa: E402
 from scripts import tune_pid  # noqa: E402
 from tests.fieldlink.field_helpers import loopback_vision_address  # noqa: E402
 

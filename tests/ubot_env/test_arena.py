@@ -10,7 +10,7 @@ import controllers.firmware
 from controllers import Firmware, FirmwareConfig
 from controllers.config import Timing
 from ubot_env.arena import Arena
-from ubot_env.link import LinkParams
+from ubot_env.bluetooth_link import LinkParams
 from ubot_env.section4 import fusion_trace
 from ubot_env.sim_hal import ENCODER_MASK
 

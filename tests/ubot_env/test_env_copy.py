@@ -11,9 +11,9 @@ import sys
 import numpy as np
 import pytest
 
-from ubot_env.config import ParameterError
 from ubot_env.infos import FLAT_INFO_KEYS, flat_info
-from ubot_env.match import MatchRules
+from ubot_env.param_checks import ParameterError
+from ubot_env.referee import MatchRules
 from ubot_env.soccer import parallel_env
 
 

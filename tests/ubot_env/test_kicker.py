@@ -6,7 +6,6 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from ubot_env.config import ParameterError
 from ubot_env.kicker import (
     KICKER_DRIVERS,
     PACK_RESISTANCE,
@@ -17,6 +16,7 @@ from ubot_env.kicker import (
     simulate_kick,
     speed_table,
 )
+from ubot_env.param_checks import ParameterError
 
 SOLENOID = SolenoidParams()
 ENHANCED = KICKER_DRIVERS["enhanced"]

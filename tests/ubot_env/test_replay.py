@@ -13,8 +13,8 @@ import pytest
 
 from agents.baseline import BaselineTeam
 from agents.team import RandomTeam, play_match
-from ubot_env.match import MatchRules
 from ubot_env.recording import EpisodeRecorder, Recording, replay
+from ubot_env.referee import MatchRules
 from ubot_env.soccer import UbotSoccer2v2
 
 RULES = MatchRules(duration_s=4.0)

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ubot_env.config import ParameterError
-from ubot_env.match import MatchRules
+from ubot_env.param_checks import ParameterError
+from ubot_env.referee import MatchRules
 from ubot_env.single_agent import UbotSoccerSingle
 from ubot_env.soccer import UbotSoccer2v2
 

@@ -11,7 +11,7 @@ from gymnasium.utils.env_checker import check_env
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 
 import ubot_env  # noqa: F401 - registers the gymnasium ids
-from ubot_env.match import MatchRules
+from ubot_env.referee import MatchRules
 from ubot_env.rewards import REWARD_TERMS, RewardWeights
 from ubot_env.soccer import AGENTS, UbotSoccer2v2, env, parallel_env
 
@@ -365,7 +365,7 @@ def test_swapping_teams_and_turning_the_field_gives_the_same_trajectories_in_tea
     S turned by π with the colours swapped (noise-free vision and radio, so that the only
     randomness left, the robots' power-up phases, can be swapped too). The robots are built
     exactly to the design: each slot's own manufacturing scatter would not swap."""
-    from ubot_env.link import LinkParams
+    from ubot_env.bluetooth_link import LinkParams
     from ubot_env.manufacturing import ManufacturingTolerances
     from ubot_env.params import RobotParams
 

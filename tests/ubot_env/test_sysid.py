@@ -211,7 +211,7 @@ def test_a_robot_that_does_not_answer_is_one_clear_error() -> None:
             return True
 
     from ubot_env.team_server import RobotClient
-    from ubot_env.tuning_session import LinkTuningSession
+    from ubot_env.tuning.session import LinkTuningSession
 
     clock = [0]
     client = RobotClient(0, Silent())

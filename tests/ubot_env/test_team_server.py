@@ -6,7 +6,7 @@ import pytest
 
 from controllers.packets import decode_command
 from ubot_env.arena import Arena
-from ubot_env.link import LinkParams
+from ubot_env.bluetooth_link import LinkParams
 
 
 class _Tap:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from ubot_env import drivetrain
-from ubot_env.config import ParameterError, override
+from ubot_env.param_checks import ParameterError, override
 from ubot_env.params import RobotParams
 from ubot_env.world import BALL_COLLISION, ROBOT_COLLISION, World
 

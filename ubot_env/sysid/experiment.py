@@ -41,7 +41,7 @@ from ubot_env.arena import Arena
 from ubot_env.link_params import LinkParams
 from ubot_env.manufacturing import ManufacturingTolerances
 from ubot_env.params import RobotParams
-from ubot_env.tuning_session import PERIOD_MS, LinkTuningSession, TuningLinkError
+from ubot_env.tuning.session import PERIOD_MS, LinkTuningSession, TuningLinkError
 
 RETRIES = 3  # requests resent before giving up
 START_TIMEOUT_MS = 300  # ms to wait for the robot's ``A`` (several link round trips)

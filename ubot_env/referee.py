@@ -33,8 +33,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ubot_env.config import ParameterError, require, require_non_negative, require_positive
 from ubot_env.field import goal_scored
+from ubot_env.param_checks import ParameterError, require, require_non_negative, require_positive
 from ubot_env.params import FieldParams
 
 TEAMS = ("blue", "yellow")

@@ -17,9 +17,9 @@ import ubot_env  # noqa: F401  (registers the ids)
 from controllers import FirmwareConfig
 from controllers.config import Gains
 from controllers.pid import Pid
-from ubot_env.config import ParameterError
-from ubot_env.pid_tuning import GainSpace, MoveExperiment, RobotVariation, UbotPidTuning
-from ubot_env.tuning_search import evaluate, objective
+from ubot_env.param_checks import ParameterError
+from ubot_env.tuning.env import GainSpace, MoveExperiment, RobotVariation, UbotPidTuning
+from ubot_env.tuning.search import evaluate, objective
 from ubot_env.world import World
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -190,7 +190,7 @@ def test_the_tuned_gains_file_loads():
 
 @pytest.mark.slow
 def test_tuned_gains_beat_the_default_and_meet_the_paper():
-    from ubot_env.tuning_report import section4_result
+    from ubot_env.tuning.report import section4_result
 
     tuned = section4_result("searched", FirmwareConfig.from_file(ROOT / "docs/tuned_gains.json"),
                             seed=7)
@@ -205,7 +205,7 @@ def test_tuned_gains_beat_the_default_and_meet_the_paper():
     assert long.reach_s < tuned.summary.long_time
     # ... and the classical SIMC gains, identified over the link as the script does, by a
     # clear margin (2.43 against 4.36 in docs/tuning.md)
-    from ubot_env.classical_tuning import classical_gains
+    from ubot_env.tuning.classical import classical_gains
 
     env = UbotPidTuning(mode="all")
     env.reset(seed=0)

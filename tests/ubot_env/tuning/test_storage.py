@@ -6,7 +6,7 @@ import pytest
 
 pytest.importorskip("optuna", reason="study storage is optuna's: the tune extra")
 
-from ubot_env.tuning_search import shown_url, storage_problem  # noqa: E402
+from ubot_env.tuning.search import shown_url, storage_problem  # noqa: E402
 
 
 def test_a_good_sqlite_url_has_no_problem_and_nothing_is_made(tmp_path) -> None:

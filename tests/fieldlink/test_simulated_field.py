@@ -9,7 +9,7 @@ import pytest
 from fieldlink.clock import ScaledClock
 from fieldlink.field_robot import FieldRobot
 from fieldlink.serial_transport import SerialParams, SerialTransport
-from fieldlink.sim_field import PtyPort, SimulatedField
+from fieldlink.simulated_field import PtyPort, SimulatedField
 from fieldlink.vision_udp import VisionReceiver
 from tests.fieldlink.field_helpers import wait_for
 

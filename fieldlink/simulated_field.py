@@ -15,7 +15,7 @@ interfaces instead of in-process team-server clients:
   (``fieldlink.vision_udp.VisionPublisher``; 224.5.23.2:10006 on the loopback by default)
   when they arrive, each stamped with its capture and send times, so its latency is the
   vision profile's;
-- with four robots, the **referee** of ``ubot_env.match`` watches the truth: it places the
+- with four robots, the **referee** of ``ubot_env.referee`` watches the truth: it places the
   ball again when it leaves the field or sticks, and after a goal it puts the robots in the
   kick-off formation and reboots them (robots put down by hand and switched on). A real
   field has people for that; the score is in :attr:`SimulatedField.score`.
@@ -54,9 +54,9 @@ from fieldlink.clock import ScaledClock
 from fieldlink.ssl_vision import VisionIds
 from fieldlink.vision_udp import VisionAddress, VisionPublisher
 from ubot_env.arena import Arena, LinkEnd
+from ubot_env.bluetooth_link import LinkParams
 from ubot_env.faults import WATCHDOG_MS
-from ubot_env.link import LinkParams
-from ubot_env.match import MatchEvent, MatchRules, Referee
+from ubot_env.referee import MatchEvent, MatchRules, Referee
 from ubot_env.vision import VisionFrame, VisionProfile
 
 Pose = tuple[float, float, float]

@@ -38,8 +38,8 @@ import numpy as np
 from agents.evaluation import EvaluationSummary, MatchRecord, colour_of_a, seed_of, summarise
 from agents.registry import TEAM_NAMES, make_team
 from agents.team import TeamPolicy, play_match
-from ubot_env.match import TEAMS, MatchRules
 from ubot_env.params import WorldParams
+from ubot_env.referee import TEAMS, MatchRules
 from ubot_env.soccer import UbotSoccer2v2
 from ubot_env.video import write_video
 from ubot_env.vision import VISION_PROFILES

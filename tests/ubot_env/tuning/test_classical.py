@@ -9,7 +9,7 @@ import pytest
 
 from controllers.config import Gains
 from ubot_env.arena import Arena
-from ubot_env.classical_tuning import (
+from ubot_env.tuning.classical import (
     MIN_DEAD_TIME,
     PlantModel,
     closed_loop_poles,
@@ -19,8 +19,8 @@ from ubot_env.classical_tuning import (
     is_stable,
     pid_for,
 )
-from ubot_env.pid_features import step_features
-from ubot_env.tuning_session import LinkTuningSession
+from ubot_env.tuning.features import step_features
+from ubot_env.tuning.session import LinkTuningSession
 
 T = np.arange(40) * 0.02  # s, 20 ms samples as the robot sends them
 

@@ -1,4 +1,4 @@
-"""agents.match_runner: the config, the env settings a policy file asks for, paired seeds on
+"""agents.evaluation_matches: the config, the env settings a policy file asks for, paired seeds on
 played matches, one load of a policy file per worker, and evaluate() called twice in one
 process on one worker and on two."""
 
@@ -8,9 +8,9 @@ import os
 
 import pytest
 
-from agents import match_runner
+from agents import evaluation_matches as match_runner
 from agents.evaluation import MatchRecord, summarise
-from agents.match_runner import (
+from agents.evaluation_matches import (
     EvaluationConfig,
     EvaluationRun,
     GifRequest,

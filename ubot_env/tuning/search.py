@@ -21,7 +21,7 @@ import optuna
 from controllers.config import Gains
 from controllers.pid import PidGains
 from ubot_env.files import unwritable
-from ubot_env.pid_tuning import UbotPidTuning
+from ubot_env.tuning.env import UbotPidTuning
 
 SAMPLERS = ("tpe", "cmaes")
 
@@ -50,7 +50,7 @@ class SearchSetup:
         import hashlib
         from pathlib import Path
 
-        from ubot_env.config import ParameterError
+        from ubot_env.param_checks import ParameterError
         from ubot_env.sysid.robot_file import read_robot_file
 
         read_robot_file(self.robot)  # raises, naming the file and what is wrong
@@ -72,7 +72,7 @@ class SearchSetup:
                    robot=attrs.get("robot"), robot_digest=attrs.get("robot_digest"))
 
     def make_env(self) -> UbotPidTuning:
-        from ubot_env.pid_tuning import RobotVariation
+        from ubot_env.tuning.env import RobotVariation
         robot = None
         if self.robot is not None:
             from ubot_env.sysid.robot_file import read_robot_file

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from ubot_env.config import ParameterError
-from ubot_env.match import MatchRules, Referee, from_team_frame, to_team_frame
+from ubot_env.param_checks import ParameterError
 from ubot_env.params import BallParams, FieldParams, RobotParams
+from ubot_env.referee import MatchRules, Referee, from_team_frame, to_team_frame
 
 FIELD = FieldParams()
 R_BALL = BallParams().radius
