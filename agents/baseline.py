@@ -62,7 +62,7 @@ from agents.geometry import (
     unit,
 )
 from agents.team import Actions, Observations, TeamSpec
-from ubot_env.observation import AGE_CAP, ObservedRobot, TeamCommand, decode_observation
+from teamserver.observation import AGE_CAP, ObservedRobot, TeamCommand, decode_observation
 from ubot_env.params import BallParams, RobotParams
 
 # --- the robot and the ball: the default U-bot's; TeamSpec gives the real ones --------

@@ -18,11 +18,11 @@ import numpy as np
 
 from agents.baseline import BaselineTeam
 from agents.team import TeamSpec
-from ubot_env.observation import AGE_CAP, OBSERVATION_FIELDS
+from teamserver.observation import AGE_CAP, OBSERVATION_FIELDS
 from ubot_env.params import FieldParams
 
 ROBOTS_PER_TEAM = 2
-ACTION_SIZE = 6  # x, y, theta, kick, kick level, dribbler (ubot_env.observation.ActionCodec)
+ACTION_SIZE = 6  # x, y, theta, kick, kick level, dribbler (teamserver.observation.ActionCodec)
 PRIOR_FEATURES = ACTION_SIZE
 # A residual's reach per action field (x, y, θ, kick, kick level, dribbler), in action units:
 # ±0.1 is ±0.3 m along the field, ±0.2 m across it, ±18°; half the kick and dribbler range.

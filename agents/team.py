@@ -14,7 +14,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from ubot_env.observation import ActionCodec
+from teamserver.observation import ActionCodec
 from ubot_env.params import BallParams, FieldParams, RobotParams
 from ubot_env.referee import TEAMS
 from ubot_env.soccer import UbotSoccer2v2

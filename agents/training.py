@@ -49,8 +49,7 @@ from typing import Any
 from agents.learned import POLICY_INFO_KEY, read_policy_info, save_policy
 from agents.registry import SELF_PLAY, TEAM_NAMES
 from agents.residual import PRIORS, RESIDUAL_SCALE
-from ubot_env.files import write_atomically
-from ubot_env.param_checks import (
+from controllers.param_checks import (
     ParameterError,
     require,
     require_finite,
@@ -59,6 +58,7 @@ from ubot_env.param_checks import (
     require_positive,
     require_range,
 )
+from ubot_env.files import write_atomically
 from ubot_env.rewards import REWARD_TERMS, RewardWeights
 from ubot_env.vision import VISION_PROFILES
 
@@ -88,7 +88,7 @@ def team_problem(spec: object) -> str | None:
 class TrainConfig:
     """Everything one training run needs (see the module docstring); TOML keys are the
     field names. Every field is checked at construction: a bad value raises a
-    :class:`~ubot_env.param_checks.ParameterError` naming it."""
+    :class:`~controllers.param_checks.ParameterError` naming it."""
 
     algorithm: str = "PPO"
     total_steps: int = 2_000_000  # robot-decisions

@@ -3,7 +3,7 @@
 :class:`FieldRobot` holds a ``RobotClient`` on a transport (a serial port), the vision feed
 and the clock, and lets time pass with :meth:`FieldRobot.advance_ms` while it services the
 link and the feed, as ``Arena.run_ms`` does in the simulator. So the tuning session of
-``ubot_env.tuning.session`` runs on a real robot unchanged::
+``teamserver.tuning_session`` runs on a real robot unchanged::
 
     robot = FieldRobot(SerialTransport("/dev/rfcomm0"), receiver, ScaledClock())
     session = robot.tuning_session()
@@ -16,9 +16,9 @@ from collections.abc import Callable
 
 from fieldlink.clock import ScaledClock
 from fieldlink.field_team import VisionSource, default_link_latency_ms
-from ubot_env.team_server import RobotClient, Transport
-from ubot_env.tuning.session import LinkTuningSession
-from ubot_env.vision import VisionFrame
+from teamserver.client import RobotClient, Transport
+from teamserver.tuning_session import LinkTuningSession
+from teamserver.vision import VisionFrame
 
 
 class FieldRobot:

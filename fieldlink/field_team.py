@@ -33,21 +33,14 @@ import numpy as np
 
 from controllers import FirmwareConfig
 from controllers.packet_types import KICK_NONE, VALID_BALL, VALID_TARGET, PacketError
-from controllers.packets import CommandPacket, StatusPacket, encode_command
+from controllers.packets import CommandPacket, encode_command
 from fieldlink.clock import ScaledClock
-from ubot_env.bluetooth_link import LinkParams
-from ubot_env.observation import (
-    ACTION_SIZE,
-    ActionCodec,
-    ObservationBuilder,
-    VisionTracker,
-)
-from ubot_env.params import FieldParams
-from ubot_env.referee import TEAM_SIGN, TEAMS
-from ubot_env.team_server import RobotClient, Transport, apply_command
-from ubot_env.vision import VisionFrame
+from teamserver.client import DEFAULT_LINK_LATENCY_MS, RobotClient, Transport
+from teamserver.field import FieldLayout
+from teamserver.state import AGENTS, TeamServerState  # noqa: F401 - AGENTS re-exported
+from teamserver.team_frame import TEAMS
+from teamserver.vision import VisionFrame
 
-AGENTS = ("blue_0", "blue_1", "yellow_0", "yellow_1")  # vision frame order, as the env's
 # The stop goes out this many times, one firmware period apart (ours: on a link that loses
 # a frame now and then, one of three arrives).
 STOP_REPEATS = 3
@@ -55,10 +48,10 @@ STOP_SPACING_MS = FirmwareConfig().timing.period_ms  # the robot reads commands 
 STOP_FLUSH_S = 0.3  # s; the longest the stop waits for its bytes to leave the ports (ours)
 
 
-def default_link_latency_ms(link: LinkParams | None = None) -> int:
-    """The one-way latency a client adds to vision ages: the Arena's figure for ``link``."""
-    p = link if link is not None else LinkParams()
-    return p.latency_ms + p.jitter_ms // 2 + p.transmit_us(37) // 1000
+def default_link_latency_ms() -> int:
+    """The one-way latency a client adds to vision ages by default (ms): the simulated
+    Arena's figure for its default link, ``teamserver.client.DEFAULT_LINK_LATENCY_MS``."""
+    return DEFAULT_LINK_LATENCY_MS
 
 
 class VisionSource(Protocol):
@@ -95,7 +88,7 @@ class FieldTeamServer:
     """
 
     def __init__(self, team: str, transports: Sequence[Transport], vision: VisionSource,
-                 clock: ScaledClock, field: FieldParams | None = None,
+                 clock: ScaledClock, field: FieldLayout | None = None,
                  duration_s: float = 120.0, decision_ms: int = 100,
                  relative_targets: bool = False, relative_reach: float = 1.0,
                  dribbler_level: int = 9, command_rate: int = 60,
@@ -111,26 +104,22 @@ class FieldTeamServer:
             raise ValueError(f"duration_s must be > 0 (got {duration_s!r})")
         self.team = team
         self.agents = (f"{team}_0", f"{team}_1")
-        self.field = field if field is not None else FieldParams()
+        self.field = field if field is not None else FieldLayout()
         self.vision = vision
         self.clock = clock
         self.duration_ms = int(round(duration_s * 1000))
         self.decision_ms = decision_ms
         self.dribbler_level = dribbler_level
-        self.codec = ActionCodec(self.field, relative_targets, relative_reach)
-        self._builder = ObservationBuilder(self.field)
-        self.tracker = VisionTracker(len(AGENTS))
-        latency = default_link_latency_ms() if link_latency_ms is None else link_latency_ms
-        self._index = {agent: AGENTS.index(agent) for agent in self.agents}
-        self.clients = {agent: RobotClient(self._index[agent], transport, command_rate,
+        # The same bookkeeping as the env's team servers (teamserver.state).
+        self.state = TeamServerState(self.agents, self.field, relative_targets, relative_reach,
+                                     dribbler_level)
+        self.codec = self.state.codec
+        self.tracker = self.state.tracker
+        latency = DEFAULT_LINK_LATENCY_MS if link_latency_ms is None else link_latency_ms
+        self.clients = {agent: RobotClient(self.state.index[agent], transport, command_rate,
                                            link_latency_ms=latency)
                         for agent, transport in zip(self.agents, transports, strict=True)}
-        self._sign = TEAM_SIGN[team]
-        first = self._index[self.agents[0]]
-        self._mates = {self.agents[0]: first + 1, self.agents[1]: first}
-        self._opponents = (2, 3) if team == "blue" else (0, 1)
-        self._saw_ball = dict.fromkeys(self.agents, False)
-        self._status_seen: dict[str, StatusPacket | None] = dict.fromkeys(self.agents)
+        self.state.attach(self.clients)
         self._start_ms = clock.now_ms()
         self.start(self._start_ms)
 
@@ -147,10 +136,11 @@ class FieldTeamServer:
         """Take in the vision frames that have arrived, then let every client read its link
         and send its command if one is due. Returns the number of frames taken in."""
         frames = self.vision.poll()
+        index = self.state.index
         for frame in frames:
-            self.tracker.on_frame(frame)
+            self.state.on_frame(frame)
             for agent, client in self.clients.items():
-                client.on_vision(frame.capture_ms, frame.robots[self._index[agent]])
+                client.on_vision(frame.capture_ms, frame.robots[index[agent]])
         for client in self.clients.values():
             client.update(now_ms)
         self.note_statuses()
@@ -159,12 +149,7 @@ class FieldTeamServer:
     def note_statuses(self) -> None:
         """Remember which robots' status packets have shown the ball in the mouth since
         their kick-on-ball was armed (the env looks once a tick; :meth:`service` does)."""
-        for agent, client in self.clients.items():
-            status = client.status
-            if status is not self._status_seen[agent]:
-                self._status_seen[agent] = status
-                if status is not None and status.possession:
-                    self._saw_ball[agent] = True
+        self.state.note_statuses()
 
     def ready(self) -> bool:
         """Whether every robot has reported and a vision frame has come in."""
@@ -174,45 +159,17 @@ class FieldTeamServer:
     # --- what the policy sees ---------------------------------------------------------------
     def observations(self, now_ms: int) -> dict[str, np.ndarray]:
         """Each agent's observation vector now (the env's, in the team frame)."""
-        statuses: list[tuple[Any, bool, float]] = [(None, False, 0.0)] * len(AGENTS)
-        for agent, client in self.clients.items():
-            st = client.status
-            if st is not None:
-                statuses[self._index[agent]] = ((st.x, st.y, st.theta), st.possession,
-                                                (now_ms - client.status_ms) / 1000.0)
-        snap = self._builder.snapshot(statuses, self.tracker, now_ms)
         elapsed = self.elapsed_ms(now_ms)
         left = max(0.0, 1.0 - elapsed / self.duration_ms)
-        return {agent: self._builder.build(self._sign, self._index[agent], self._mates[agent],
-                                           self._opponents, snap, (0, 0), left,
-                                           max(0.0, elapsed / 1000.0))
-                for agent in self.agents}
+        return self.state.observations(now_ms, (0, 0), left, max(0.0, elapsed / 1000.0))
 
     # --- what the policy says ---------------------------------------------------------------
     def apply(self, actions: Mapping[str, Any]) -> None:
         """Carry out the agents' actions (an agent left out holds its target), as the env
         does: all are checked before any is applied."""
-        checked = {agent: self._check(agent, action) for agent, action in actions.items()}
+        checked = self.state.check_actions(actions)
         for agent, action in checked.items():
-            self._apply(agent, action)
-
-    def _check(self, agent: str, action: Any) -> np.ndarray:
-        if agent not in self.clients:
-            raise ValueError(f"unknown agent {agent!r}; this team server drives "
-                             f"{', '.join(self.agents)}")
-        try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"{agent}: action must be {ACTION_SIZE} numbers") from exc
-        if a.shape != (ACTION_SIZE,) or not np.isfinite(a).all():
-            raise ValueError(f"{agent}: action must be {ACTION_SIZE} finite numbers "
-                             f"(got {a.tolist()})")
-        return a
-
-    def _apply(self, agent: str, action: np.ndarray) -> None:
-        self._saw_ball[agent] = apply_command(self.clients[agent], self.team,
-                                              self.codec.decode(action), self.codec.relative,
-                                              self.dribbler_level, self._saw_ball[agent])
+            self.state.apply(agent, action)
 
     def stop_robots(self, repeats: int = STOP_REPEATS, flush_s: float = STOP_FLUSH_S) -> \
             dict[str, int]:

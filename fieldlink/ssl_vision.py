@@ -6,9 +6,9 @@ are ours (``ssl_vision_wrapper.proto``, names and numbers as the protocol docume
 mm and radians exist only inside them. Here:
 
 - :func:`detection_packet` / :func:`frame_from_detection`: a
-  ``ubot_env.vision.VisionFrame`` (robot ``i`` is the ``i``-th of :class:`VisionIds`, e.g.
+  ``teamserver.vision.VisionFrame`` (robot ``i`` is the ``i``-th of :class:`VisionIds`, e.g.
   blue 0, blue 1, yellow 0, yellow 1) to a detection and back.
-- :func:`geometry_packet` / :func:`geometry_from_packet`: ``FieldParams`` to the geometry
+- :func:`geometry_packet` / :func:`geometry_from_packet`: ``FieldLayout`` to the geometry
   message and back (:class:`FieldGeometry`).
 - :func:`check_packet`: what a team server accepts. A datagram is dropped whole, for one of
   :data:`DROP_REASONS`, when it is not a wrapper packet, carries nothing, has a capture or
@@ -34,8 +34,8 @@ from google.protobuf.message import DecodeError
 
 from controllers.packet_types import MAX_AGE_MS
 from fieldlink import ssl_vision_wrapper_pb2 as pb
-from ubot_env.params import FieldParams
-from ubot_env.vision import VisionFrame
+from teamserver.field import FieldLayout
+from teamserver.vision import VisionFrame
 
 WrapperPacket = pb.SSL_WrapperPacket
 COLOURS = ("blue", "yellow")
@@ -142,9 +142,9 @@ class FieldGeometry:
     camera_ids: tuple[int, ...] = ()
     camera_heights: tuple[float | None, ...] = ()  # m, derived_camera_world_tz if sent
 
-    def field_params(self, base: FieldParams | None = None) -> FieldParams:
+    def field_params(self, base: FieldLayout | None = None) -> FieldLayout:
         """``base`` (default: SSL 2013) with the sizes vision reported."""
-        base = base if base is not None else FieldParams()
+        base = base if base is not None else FieldLayout()
         return dataclasses.replace(base, length=self.length, width=self.width,
                                    goal_width=self.goal_width, goal_depth=self.goal_depth,
                                    boundary_width=self.boundary_width)
@@ -183,7 +183,7 @@ def detection_packet(frame: VisionFrame, ids: VisionIds, t_capture: float, t_sen
     return packet
 
 
-def geometry_packet(field: FieldParams, camera: TopCamera = TopCamera()) -> pb.SSL_WrapperPacket:
+def geometry_packet(field: FieldLayout, camera: TopCamera = TopCamera()) -> pb.SSL_WrapperPacket:
     """The field's geometry (field lines named as SSL-Vision names them) and the camera."""
     packet = pb.SSL_WrapperPacket()
     size = packet.geometry.field
@@ -235,20 +235,20 @@ def decode(data: bytes) -> pb.SSL_WrapperPacket:
     return packet
 
 
-def check_packet(packet: pb.SSL_WrapperPacket, field: FieldParams | None = None) -> None:
+def check_packet(packet: pb.SSL_WrapperPacket, field: FieldLayout | None = None) -> None:
     """Raise :class:`VisionPacketError` (with its reason) unless a team server on ``field``
     (default: SSL 2013) should take ``packet`` in; see the module's docstring."""
     if not packet.HasField("detection") and not packet.HasField("geometry"):
         raise VisionPacketError("SSL_WrapperPacket carries neither detection nor geometry",
                                 "empty")
-    field = field if field is not None else FieldParams()
+    field = field if field is not None else FieldLayout()
     if packet.HasField("detection"):
         _check_detection(packet.detection, field)
     if packet.HasField("geometry"):
         _check_geometry(packet.geometry)
 
 
-def _check_detection(det: pb.SSL_DetectionFrame, field: FieldParams) -> None:
+def _check_detection(det: pb.SSL_DetectionFrame, field: FieldLayout) -> None:
     for name in ("t_capture", "t_sent"):
         if not math.isfinite(getattr(det, name)):
             raise VisionPacketError(f"detection: {name} = {getattr(det, name)!r} s",

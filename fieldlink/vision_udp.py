@@ -36,8 +36,8 @@ from fieldlink.ssl_vision import (
     geometry_from_packet,
     geometry_packet,
 )
-from ubot_env.params import FieldParams
-from ubot_env.vision import VisionFrame
+from teamserver.field import FieldLayout
+from teamserver.vision import VisionFrame
 
 DEFAULT_GROUP = "224.5.23.2"  # SSL-Vision's multicast group
 DEFAULT_PORT = 10006  # SSL-Vision's detection and geometry port
@@ -105,12 +105,12 @@ class VisionReceiver:
     """
 
     def __init__(self, address: VisionAddress, ids: VisionIds, now_ms: Callable[[], int],
-                 turned: bool = False, field: FieldParams | None = None) -> None:
+                 turned: bool = False, field: FieldLayout | None = None) -> None:
         self.address = address
         self.ids = ids
         self.now_ms = now_ms
         self.turned = turned
-        self.field = field if field is not None else FieldParams()
+        self.field = field if field is not None else FieldLayout()
         self.geometry: FieldGeometry | None = None
         self.counters = ReceiverCounters()
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
@@ -182,7 +182,7 @@ class VisionPublisher:
         geometry_every: a geometry packet before the first frame and after every this many.
     """
 
-    def __init__(self, address: VisionAddress, ids: VisionIds, field: FieldParams,
+    def __init__(self, address: VisionAddress, ids: VisionIds, field: FieldLayout,
                  epoch_s: float = 0.0, geometry_every: int = 60,
                  camera: TopCamera | None = None) -> None:
         self.address = address

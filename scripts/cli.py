@@ -15,7 +15,7 @@ own clean-up has run (``finally`` blocks, context managers): see :func:`run`.
         cli.run(main)
 
 Inside ``main``, ``parser.error(msg)`` or ``raise cli.UsageError(msg)`` reports a mistake;
-a :class:`ubot_env.param_checks.ParameterError` (a config value that failed its check) is a user
+a :class:`controllers.param_checks.ParameterError` (a config value that failed its check) is a user
 mistake too when it escapes ``main``.
 """
 
@@ -207,9 +207,10 @@ def _raise_interrupted(signum: int, _frame: object) -> None:
 
 
 def _is_parameter_error(error: Exception) -> bool:
-    """A config value that failed its check (``ubot_env.param_checks.ParameterError``): the user's
-    value was wrong. (Never imported here: if the module is not loaded, it is not one.)"""
-    config = sys.modules.get("ubot_env.param_checks")
+    """A config value that failed its check (``controllers.param_checks.ParameterError``):
+    the user's value was wrong. (Never imported here: if the module is not loaded, it is not
+    one.)"""
+    config = sys.modules.get("controllers.param_checks")
     return config is not None and isinstance(error, config.ParameterError)
 
 

@@ -23,8 +23,8 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from agents.registry import TEAM_NAMES, make_team
 from agents.team import TeamPolicy, play_match
+from controllers.param_checks import ParameterError
 from scripts import cli
-from ubot_env.param_checks import ParameterError
 from ubot_env.params import WorldParams
 from ubot_env.referee import MatchRules
 from ubot_env.soccer import UbotSoccer2v2

@@ -27,8 +27,8 @@ import numpy as np
 
 from agents.registry import TEAM_NAMES, make_team
 from agents.team import TeamSpec
+from controllers.param_checks import ParameterError
 from scripts import cli
-from ubot_env.param_checks import ParameterError
 from ubot_env.params import WorldParams
 from ubot_env.referee import TEAMS, MatchRules
 from ubot_env.soccer import UbotSoccer2v2

@@ -38,8 +38,8 @@ from agents.training import (
     resumed_config,
     train,
 )
+from controllers.param_checks import ParameterError
 from scripts import cli
-from ubot_env.param_checks import ParameterError
 
 DEFAULT_OUT = Path("out/train/run")
 

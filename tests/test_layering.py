@@ -4,6 +4,7 @@ finds no import circle inside a part."""
 
 import ast
 import re
+import subprocess
 import sys
 from pathlib import Path
 
@@ -115,3 +116,16 @@ def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 @pytest.mark.parametrize("package", sorted(RULES))
 def test_no_import_circles_within_a_package(package: str) -> None:
     assert _cycles(_module_graph(package)) == []
+
+
+def test_a_team_server_needs_no_simulator_and_no_rl_library() -> None:
+    """The field team server and the team-server part import no simulator (pymunk, numba,
+    ubot_env) and no RL library (gymnasium, pettingzoo, torch, stable_baselines3)."""
+    code = ("import sys, teamserver.state, teamserver.tuning_session, fieldlink.field_team, "
+            "fieldlink.field_robot, fieldlink.vision_udp\n"
+            "heavy = ('pymunk', 'numba', 'ubot_env', 'gymnasium', 'pettingzoo', 'torch', "
+            "'stable_baselines3')\n"
+            "print(','.join(m for m in heavy if m in sys.modules))")
+    result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                            text=True, timeout=120, check=True)
+    assert result.stdout.strip() == "", f"a team server imported {result.stdout.strip()}"

@@ -38,7 +38,7 @@ COMPILED_MODULES = (
     "controllers.firmware",
     "ubot_env.bluetooth_link",
     "ubot_env.sim_hal",
-    "ubot_env.team_server",
+    "teamserver.client",
     "ubot_env.arena",
 )
 

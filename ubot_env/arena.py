@@ -26,11 +26,11 @@ from mypy_extensions import mypyc_attr
 
 from controllers import Firmware, FirmwareConfig
 from controllers.config import Geometry
+from controllers.param_checks import ParameterError
+from teamserver.client import RobotClient
 from ubot_env.bluetooth_link import BluetoothLink, LinkParams
-from ubot_env.param_checks import ParameterError
 from ubot_env.params import RobotParams, WorldParams
 from ubot_env.sim_hal import SimHal
-from ubot_env.team_server import RobotClient
 from ubot_env.vision import NEVER_MS, VisionFrame, VisionProfile, VisionServer, vision_profile
 from ubot_env.world import World
 
@@ -134,8 +134,7 @@ class Arena:
         self.rng = np.random.default_rng()
         self.links = [BluetoothLink(self.link_params, self.rng) for _ in range(n)]
         self.vision = VisionServer(self.vision_profile, n, self.rng)
-        expected_latency = (self.link_params.latency_ms + self.link_params.jitter_ms // 2
-                            + self.link_params.transmit_us(37) // 1000)
+        expected_latency = self.link_params.expected_latency_ms
         # RobotClients, unless someone put a stand-in in one's place (typed for that).
         self.clients: list[ArenaClient] = [
             RobotClient(i, LinkEnd(self.links[i], self.world), command_rate,

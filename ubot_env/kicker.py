@@ -64,7 +64,7 @@ from dataclasses import field as dc_field
 
 import numpy as np
 
-from ubot_env.param_checks import (
+from controllers.param_checks import (
     ParameterError,
     require,
     require_non_negative,

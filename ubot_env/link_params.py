@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ubot_env.param_checks import require, require_int, require_range
+from controllers.param_checks import require, require_int, require_range
 
 BITS_PER_BYTE = 10  # UART 8N1: start + 8 data + stop
 
@@ -57,6 +57,12 @@ class LinkParams:
             return self.loss
         bad = self.burst_start / (self.burst_start + self.burst_end)
         return (1.0 - bad) * self.loss + bad * self.burst_loss
+
+    @property
+    def expected_latency_ms(self) -> int:
+        """The one-way latency a team server's client adds to vision ages, ms: the radio's
+        latency, half its jitter, and a 37-byte command's time on the wire."""
+        return self.latency_ms + self.jitter_ms // 2 + self.transmit_us(37) // 1000
 
     def transmit_us(self, n_bytes: int) -> int:
         """Time on the wire for ``n_bytes``, µs (rounded up)."""

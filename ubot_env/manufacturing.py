@@ -25,7 +25,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from ubot_env.param_checks import ParameterError, require, require_finite, require_non_negative
+from controllers.param_checks import ParameterError, require, require_finite, require_non_negative
 
 
 @dataclass(frozen=True)

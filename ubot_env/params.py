@@ -5,7 +5,7 @@ omni-wheel robot somewhat larger than the SSL's 180 mm limit, started from the
 public figures for such parts (docs/design.md) and later calibrated so that the closed loop
 reproduces the paper's Section 4. Every constant says its unit and where it
 came from. All classes are frozen; derive changed copies with
-:func:`ubot_env.param_checks.override`, which fails on names that do not exist, and
+:func:`controllers.param_checks.override`, which fails on names that do not exist, and
 any impossible value fails at construction naming the field.
 """
 
@@ -17,15 +17,16 @@ from dataclasses import field as dc_field
 
 import numpy as np
 
-from ubot_env.kicker import KICKER_DRIVERS, KickerDriver, SolenoidParams, speed_table
-from ubot_env.manufacturing import ManufacturingTolerances, RobotBuild, combined
-from ubot_env.param_checks import (
+from controllers.param_checks import (
     require,
     require_int,
     require_non_negative,
     require_positive,
     require_range,
 )
+from teamserver.field import FieldLayout
+from ubot_env.kicker import KICKER_DRIVERS, KickerDriver, SolenoidParams, speed_table
+from ubot_env.manufacturing import ManufacturingTolerances, RobotBuild, combined
 
 GRAVITY = 9.81  # m/s²; standard gravity
 
@@ -35,22 +36,10 @@ WHEEL_ANGLES = (math.radians(-60.0), math.radians(60.0), math.radians(180.0))  #
 
 
 @dataclass(frozen=True)
-class FieldParams:
-    """The SSL 2013 single-size field (SSL rules 2013; as in ssl-sim's FIELD_2014_SINGLE).
+class FieldParams(FieldLayout):
+    """The field as the simulator builds it: the lines a team server knows
+    (:class:`~teamserver.field.FieldLayout`, SSL 2013) and the walls' physics."""
 
-    World frame: origin at the centre spot, x along the length, y across, both
-    goals on the x axis. Walls enclose the playing area, the boundary and the
-    referee walking area; each goal is a box behind its goal line.
-    """
-
-    length: float = 6.05  # m; playing area between goal lines, SSL 2013
-    width: float = 4.05  # m; playing area between touch lines, SSL 2013
-    boundary_width: float = 0.25  # m; run-off between the field lines and the boundary, SSL 2013
-    referee_width: float = 0.425  # m; referee walking area inside the walls, SSL 2013
-    goal_width: float = 0.70  # m; inner width between the posts, SSL 2013
-    goal_depth: float = 0.18  # m; inner depth from goal line to the back wall, SSL 2013
-    goal_wall_thickness: float = 0.02  # m; goal side and back walls, SSL 2013
-    centre_circle_radius: float = 0.50  # m; SSL 2013
     wall_thickness: float = 0.10  # m; ours: collision walls this thick cannot be skipped by an
     #                               8 m/s ball in a 2 ms substep (16 mm of travel)
     wall_elasticity: float = 0.8  # 1; pymunk multiplies shape elasticities: ball→wall e ≈ 0.64
@@ -58,37 +47,11 @@ class FieldParams:
     wall_friction: float = 0.4  # 1; pymunk multiplies frictions
 
     def __post_init__(self) -> None:
-        require_positive(
-            self, "length", "width", "goal_width", "goal_depth", "goal_wall_thickness",
-            "wall_thickness", "centre_circle_radius",
-        )
-        require_non_negative(self, "boundary_width", "referee_width", "wall_friction")
+        super().__post_init__()
+        require_positive(self, "wall_thickness")
+        require_non_negative(self, "wall_friction")
         require_range(self, "wall_elasticity", 0.0, 1.0)
         require_range(self, "goal_elasticity", 0.0, 1.0)
-        require(self, "goal_width", self.goal_width < self.width, "must be narrower than the field")
-        require(
-            self, "goal_depth", self.goal_depth + self.goal_wall_thickness
-            <= self.boundary_width + self.referee_width,
-            "plus the goal wall must fit between the goal line and the wall",
-        )
-
-    @property
-    def half_length(self) -> float:
-        return self.length / 2
-
-    @property
-    def half_width(self) -> float:
-        return self.width / 2
-
-    @property
-    def wall_half_length(self) -> float:
-        """Distance from the centre to the inner face of the end walls, m."""
-        return self.half_length + self.boundary_width + self.referee_width
-
-    @property
-    def wall_half_width(self) -> float:
-        """Distance from the centre to the inner face of the side walls, m."""
-        return self.half_width + self.boundary_width + self.referee_width
 
 
 @dataclass(frozen=True)

@@ -33,29 +33,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from controllers.param_checks import ParameterError, require, require_non_negative, require_positive
+from teamserver.team_frame import (  # noqa: F401 - re-exported: the rules name them
+    TEAM_SIGN,
+    TEAMS,
+    Pose,
+    from_team_frame,
+    other_team,
+    to_team_frame,
+)
 from ubot_env.field import goal_scored
-from ubot_env.param_checks import ParameterError, require, require_non_negative, require_positive
 from ubot_env.params import FieldParams
-
-TEAMS = ("blue", "yellow")
-TEAM_SIGN = {"blue": 1.0, "yellow": -1.0}  # world = sign · team frame (a turn by π)
-Pose = tuple[float, float, float]
-
-
-def to_team_frame(team: str, x: float, y: float, theta: float) -> Pose:
-    """A world pose in ``team``'s frame (it attacks +x there)."""
-    if team == "blue":
-        return x, y, theta
-    return -x, -y, math.remainder(theta + math.pi, 2 * math.pi)
-
-
-def from_team_frame(team: str, x: float, y: float, theta: float) -> Pose:
-    """A pose in ``team``'s frame back in the world frame (the turn by π is its own inverse)."""
-    return to_team_frame(team, x, y, theta)
-
-
-def other_team(team: str) -> str:
-    return "yellow" if team == "blue" else "blue"
 
 
 @dataclass(frozen=True)

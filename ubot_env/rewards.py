@@ -22,7 +22,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from ubot_env.param_checks import require_finite
+from controllers.param_checks import require_finite
 
 REWARD_TERMS = ("goal", "ball_progress", "robot_to_ball", "possession", "energy")
 

@@ -35,12 +35,12 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from controllers import FirmwareConfig
+from controllers.param_checks import override
+from teamserver.tuning_session import LinkTuningSession
 from ubot_env.arena import Arena
 from ubot_env.envelope import Envelope, MoveBound, measure_envelope, move_bounds
 from ubot_env.manufacturing import ManufacturingTolerances
-from ubot_env.param_checks import override
 from ubot_env.params import RobotParams
-from ubot_env.tuning.session import LinkTuningSession
 from ubot_env.vision import VisionProfile, vision_profile
 
 REACH_RADIUS = 0.05  # m; the paper's "within 50 mm of the destination"

@@ -9,7 +9,6 @@ from __future__ import annotations
 import numbers
 import os
 import pickle
-import reprlib
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -20,20 +19,18 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
 from controllers import FirmwareConfig
-from ubot_env.arena import Arena
-from ubot_env.bluetooth_link import LinkParams
-from ubot_env.infos import INFO_FORMATS, flat_info
-from ubot_env.observation import (
+from controllers.param_checks import ParameterError
+from teamserver.observation import (
     ACTION_FIELDS,
     ACTION_SIZE,
-    ActionCodec,
-    ObservationBuilder,
     TeamCommand,
-    VisionTracker,
     observation_bounds,
     observation_table,
 )
-from ubot_env.param_checks import ParameterError
+from teamserver.state import TeamServerState
+from ubot_env.arena import Arena
+from ubot_env.bluetooth_link import LinkParams
+from ubot_env.infos import INFO_FORMATS, flat_info
 from ubot_env.params import FieldParams, RobotParams, WorldParams
 from ubot_env.referee import (
     TEAM_SIGN,
@@ -42,11 +39,9 @@ from ubot_env.referee import (
     MatchRules,
     Referee,
     check_placement,
-    other_team,
 )
 from ubot_env.render import BLUE, YELLOW, FieldRenderer, Ghost
 from ubot_env.rewards import REWARD_TERMS, RewardAccumulator, RewardWeights
-from ubot_env.team_server import apply_command
 from ubot_env.vision import VisionProfile
 from ubot_env.world import WorldState
 
@@ -206,7 +201,6 @@ class UbotSoccer2v2(ParallelEnv):
         # each of ``tick_listeners`` with the env (a soak's per-tick checks).
         self.arena_listeners: list[Callable[[Arena], None]] = []
         self.tick_listeners: list[Callable[[UbotSoccer2v2], None]] = []
-        self.tracker = VisionTracker(4)
         self.arena = self._new_arena()
         world_ = self.arena.world
         self.field: FieldParams = world_.params.field
@@ -218,16 +212,19 @@ class UbotSoccer2v2(ParallelEnv):
         self._ball_radius = world_.params.ball.radius
         self.referee = Referee(self.rules, self.field, world_.params.ball.radius,
                                max(rp.radius for rp in robots), self.tick_ms)
-        self.codec = ActionCodec(self.field, relative_targets, relative_reach)
-        self._builder = ObservationBuilder(self.field)
+        # The team servers of both teams: one bookkeeping for all four agents, the very
+        # one a field team server keeps for its two (teamserver.state).
+        self.team_server = TeamServerState(AGENTS, self.field, relative_targets,
+                                           relative_reach, dribbler_level)
+        self.team_server.attach(dict(zip(AGENTS, self.arena.clients, strict=True)))
+        self.codec = self.team_server.codec
+        self.tracker = self.team_server.tracker
 
         self.possible_agents = list(AGENTS)
         self.agents: list[str] = []
         self._index = {agent: i for i, agent in enumerate(AGENTS)}
         self._team = [agent.split("_")[0] for agent in AGENTS]
         self._sign = np.array([TEAM_SIGN[t] for t in self._team])
-        self._mate = [1, 0, 3, 2]
-        self._opponents = [(2, 3), (2, 3), (0, 1), (0, 1)]
         low, high = observation_bounds(self.field)
         self._observation_space = gymnasium.spaces.Box(low, high, dtype=np.float32)
         self._action_space = gymnasium.spaces.Box(-1.0, 1.0, (ACTION_SIZE,), dtype=np.float32)
@@ -240,8 +237,6 @@ class UbotSoccer2v2(ParallelEnv):
         self._match_ticks = 0
         self._restart_ms = 0
         self._match_start_ms = 0
-        self._saw_ball = [False] * 4
-        self._status_seen = [None] * 4
 
     def __deepcopy__(self, memo: dict) -> UbotSoccer2v2:
         # A pickle round trip: copy.deepcopy takes bound methods of compiled (mypyc) objects
@@ -277,7 +272,7 @@ class UbotSoccer2v2(ParallelEnv):
         # A fresh world each episode: pymunk's contact caches, the encoders' phase and the
         # clock would otherwise carry one episode into the next, and a seed must replay.
         arena = Arena(**self._arena_args)
-        arena.frame_listeners.append(self.tracker.on_frame)
+        arena.frame_listeners.append(self._on_frame)
         for listener in self.arena_listeners:
             listener(arena)
         return arena
@@ -314,10 +309,11 @@ class UbotSoccer2v2(ParallelEnv):
             return {agent: flat_info(info) for agent, info in infos.items()}
         return infos
 
+    def _on_frame(self, frame) -> None:
+        self.team_server.on_frame(frame)
+
     def _restart_team_servers(self) -> None:
-        self.tracker.reset()
-        self._saw_ball = [False] * 4
-        self._status_seen = [None] * 4
+        self.team_server.attach(dict(zip(AGENTS, self.arena.clients, strict=True)))
 
     # --- stepping --------------------------------------------------------------------------
     def step(self, actions: Mapping[str, Any]):
@@ -327,12 +323,16 @@ class UbotSoccer2v2(ParallelEnv):
         if not isinstance(actions, Mapping):
             raise TypeError(f"actions must be a dict of agent -> action (got "
                             f"{type(actions).__name__})")
-        checked = {agent: self._check_action(agent, action) for agent, action in actions.items()}
+        for agent in actions:
+            self._check_agent(agent)
+            if agent not in self.agents:
+                raise ValueError(f"{agent}: not a live agent this step")
+        team_server = self.team_server
+        checked = team_server.check_actions(actions)
         for agent, action in checked.items():
-            self._apply(self._index[agent], action)
+            team_server.apply(agent, action)
 
         arena, world, referee, acc = self.arena, self.arena.world, self.referee, self._rewards
-        clients = arena.clients
         tick_listeners = self.tick_listeners
         tick_s = self.tick_ms / 1000.0
         events: list[MatchEvent] = []
@@ -348,11 +348,7 @@ class UbotSoccer2v2(ParallelEnv):
                 listener(self)
             for i in range(4):
                 possession[i] = world.ball_sensor(i)
-                status = clients[i].status
-                if status is not self._status_seen[i]:
-                    self._status_seen[i] = status
-                    if status is not None and status.possession:
-                        self._saw_ball[i] = True
+            team_server.note_statuses()
             acc.tick(possession, world.duties, tick_s)
             ball = world.ball_state()[:2]
             poses = world.robot_poses()
@@ -399,64 +395,12 @@ class UbotSoccer2v2(ParallelEnv):
             self.render()
         return obs, rew, terms_, truncs, self._format_infos(infos)
 
-    def _check_action(self, agent: Any, action: Any) -> np.ndarray:
-        self._check_agent(agent)
-        if agent not in self.agents:
-            raise ValueError(f"{agent}: not a live agent this step")
-        try:
-            a = np.asarray(action)
-            if a.dtype.kind == "O":  # e.g. Python ints beyond int64 among floats
-                items = a.ravel().tolist()
-                if all(isinstance(v, numbers.Real | np.bool_) for v in items):
-                    a = np.array([float(v) for v in items]).reshape(a.shape)
-        except (TypeError, ValueError, OverflowError) as exc:
-            raise ValueError(f"{agent}: action must be {ACTION_SIZE} numbers "
-                             f"(got {_shown(action)})") from exc
-        # Real numbers only: bool and integers count as numbers; complex (numpy would drop
-        # the imaginary part), text (numpy would parse it), dates and objects do not.
-        if a.dtype.kind not in "biuf":
-            raise ValueError(f"{agent}: action must be {ACTION_SIZE} numbers (float, int or "
-                             f"bool; got dtype {a.dtype}: {_shown(action)})")
-        with np.errstate(over="ignore"):  # a long double beyond float64 becomes inf: rejected
-            a = a.astype(np.float64)
-        if a.shape != (ACTION_SIZE,):
-            raise ValueError(f"{agent}: action must have shape ({ACTION_SIZE},) "
-                             f"(got shape {a.shape})")
-        bad = ~np.isfinite(a)
-        if bad.any():
-            names = [ACTION_FIELDS[k][0] for k in np.flatnonzero(bad)]
-            raise ValueError(f"{agent}: action has non-finite values in {', '.join(names)} "
-                             f"(got {a.tolist()})")
-        return a
-
-    def _apply(self, i: int, action: np.ndarray) -> None:
-        self._saw_ball[i] = apply_command(self.arena.clients[i], self._team[i],
-                                          self.codec.decode(action), self.codec.relative,
-                                          self.dribbler_level, self._saw_ball[i])
-
     # --- what agents see -------------------------------------------------------------------
     def _observations(self) -> dict[str, np.ndarray]:
-        now = self.arena.time_ms
-        statuses = []
-        for client in self.arena.clients:
-            st = client.status
-            if st is None:
-                statuses.append((None, False, 0.0))
-            else:
-                statuses.append(((st.x, st.y, st.theta), st.possession,
-                                 (now - client.status_ms) / 1000.0))
-        snap = self._builder.snapshot(statuses, self.tracker, now)
         score = self.referee.score
-        left = self.time_left
         since = (self._match_ticks * self.tick_ms - self._restart_ms) / 1000.0
-        out = {}
-        for agent in self.agents:
-            i = self._index[agent]
-            team = self._team[i]
-            goals = (score.of(team), score.of(other_team(team)))
-            out[agent] = self._builder.build(self._sign[i], i, self._mate[i], self._opponents[i],
-                                             snap, goals, left, since)
-        return out
+        return self.team_server.observations(self.arena.time_ms, (score.blue, score.yellow),
+                                             self.time_left, since, self.agents)
 
     @property
     def time_left(self) -> float:
@@ -531,11 +475,6 @@ class UbotSoccer2v2(ParallelEnv):
         if self._viewer is not None:
             self._viewer.close()
             self._viewer = None
-
-
-def _shown(value: Any) -> str:
-    """A repr short enough for an error message, whatever a caller passed."""
-    return reprlib.repr(value)
 
 
 def _format_doc() -> None:

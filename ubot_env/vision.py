@@ -23,12 +23,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ubot_env.param_checks import (
+from controllers.param_checks import (
     require,
     require_int,
     require_non_negative,
     require_range,
 )
+from teamserver.vision import VisionFrame  # noqa: F401 - re-exported: what the server delivers
 from ubot_env.random_draws import integer_draws
 
 NEVER_MS = 1 << 62  # ms; "no frame in flight", later than any simulation time
@@ -109,17 +110,6 @@ def vision_profile(profile: str | VisionProfile) -> VisionProfile:
         raise ValueError(
             f"unknown vision profile {profile!r}; choose one of {sorted(VISION_PROFILES)}"
         ) from None
-
-
-@dataclass(frozen=True)
-class VisionFrame:
-    """One camera frame as the team server receives it. Missing objects are None."""
-
-    frame_number: int
-    capture_ms: int  # ms, the capture stamp: the clock at capture plus the unseen latency
-    arrival_ms: int  # ms, when it reaches the team server
-    robots: tuple[tuple[float, float, float] | None, ...]  # (x m, y m, θ rad) per robot id
-    ball: tuple[float, float] | None  # (x m, y m)
 
 
 class VisionServer:

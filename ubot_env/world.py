@@ -28,10 +28,10 @@ import numpy as np
 import pymunk
 import pymunk.batch as batch
 
+from controllers.param_checks import ParameterError
 from ubot_env import drivetrain as dt_
 from ubot_env import space_snapshot
 from ubot_env.field import add_field
-from ubot_env.param_checks import ParameterError
 from ubot_env.params import RobotParams, WorldParams
 
 _INF = math.inf

@@ -20,7 +20,7 @@ from agents import baseline as bl
 from agents import geometry as geo
 from agents.baseline import BaselineTeam
 from agents.team import StillTeam, TeamSpec, play_match
-from ubot_env.observation import AGE_CAP, OBS_INDEX, ObservedRobot, decode_observation
+from teamserver.observation import AGE_CAP, OBS_INDEX, ObservedRobot, decode_observation
 from ubot_env.referee import MatchRules, from_team_frame
 from ubot_env.soccer import UbotSoccer2v2
 

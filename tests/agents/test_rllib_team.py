@@ -38,7 +38,7 @@ from agents.rllib_team import (  # noqa: E402
 from agents.rllib_training import ClusterTooSmall, RllibTrainConfig, check_cpus  # noqa: E402
 from agents.team import StillTeam, TeamSpec, play_match  # noqa: E402
 from agents.training_env import ObservationScaler, TeamEnv  # noqa: E402
-from ubot_env.observation import OBS_SIZE  # noqa: E402
+from teamserver.observation import OBS_SIZE  # noqa: E402
 from ubot_env.referee import MatchRules  # noqa: E402
 from ubot_env.soccer import AGENTS, UbotSoccer2v2  # noqa: E402
 

@@ -55,7 +55,7 @@ BAD_VALUE = {
 def test_every_field_is_checked_at_construction_naming_it() -> None:
     import dataclasses
 
-    from ubot_env.param_checks import ParameterError
+    from controllers.param_checks import ParameterError
 
     assert set(BAD_VALUE) == {f.name for f in dataclasses.fields(TrainConfig)}
     for name, value in BAD_VALUE.items():
@@ -80,7 +80,7 @@ def test_a_config_is_checked_without_loading_torch() -> None:
 
 
 def test_a_new_run_never_writes_into_another_runs_folder(tmp_path) -> None:
-    from ubot_env.param_checks import ParameterError
+    from controllers.param_checks import ParameterError
 
     config = TrainConfig(total_steps=128, opponent="still", **{**TINY, "checkpoint_every": 0})
     train(config, tmp_path / "run", progress_bar=False)
@@ -101,7 +101,7 @@ def test_a_new_run_never_writes_into_another_runs_folder(tmp_path) -> None:
 
 def test_resume_refuses_what_the_model_fixed_and_names_the_path(tmp_path) -> None:
     from agents.training import resume_point, resumed_config
-    from ubot_env.param_checks import ParameterError
+    from controllers.param_checks import ParameterError
 
     with pytest.raises(ParameterError, match="nowhere"):
         resume_point(tmp_path / "nowhere")

@@ -17,7 +17,7 @@ from agents.training_env import (
     TeamEnv,
     make_team_vec_env,
 )
-from ubot_env.observation import OBS_SIZE
+from teamserver.observation import OBS_SIZE
 from ubot_env.referee import MatchRules
 from ubot_env.rewards import REWARD_TERMS
 from ubot_env.soccer import UbotSoccer2v2

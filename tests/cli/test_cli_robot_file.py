@@ -37,7 +37,7 @@ def test_the_env_takes_a_robot_file_for_every_robot(robot_json) -> None:
 
 
 def test_a_bad_robot_file_in_the_env_names_the_file(tmp_path) -> None:
-    from ubot_env.param_checks import ParameterError
+    from controllers.param_checks import ParameterError
     from ubot_env.soccer import UbotSoccer2v2
 
     bad = tmp_path / "bad.json"
@@ -74,7 +74,7 @@ def test_play_and_evaluate_play_the_robot_of_the_file(tool, robot_json, tmp_path
 
 
 def test_a_tuning_study_is_for_one_robot(robot_json, tmp_path) -> None:
-    from ubot_env.param_checks import ParameterError
+    from controllers.param_checks import ParameterError
     from ubot_env.tuning.search import SearchSetup
 
     design = SearchSetup()

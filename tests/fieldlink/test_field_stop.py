@@ -11,7 +11,7 @@ from controllers.packets import StatusPacket, decode_command
 from fieldlink.clock import ScaledClock
 from fieldlink.field_team import STOP_REPEATS, stop_command, stop_robots
 from fieldlink.simulated_field import FIELD_WATCHDOG_MS, SimulatedField
-from ubot_env.team_server import RobotClient
+from teamserver.client import RobotClient
 
 
 class Wire:

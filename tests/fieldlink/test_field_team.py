@@ -6,7 +6,7 @@ import pytest
 from agents.baseline import BaselineTeam
 from agents.team import TeamSpec
 from fieldlink.field_team import FieldTeamServer
-from ubot_env.observation import OBS_INDEX
+from teamserver.observation import OBS_INDEX
 from ubot_env.referee import MatchRules
 from ubot_env.soccer import UbotSoccer2v2
 
@@ -57,6 +57,7 @@ def test_same_observations_and_commands_as_the_env() -> None:
     obs_a, _ = env_a.reset(seed=seed)  # blue kicks off: its attacker gets to the ball
     obs_b, _ = env_b.reset(seed=seed)
     server.clients = {agent: env_b.arena.clients[i] for i, agent in enumerate(server.agents)}
+    server.state.attach(server.clients, forget=False)  # what it saw of env_b's warm-up stays
     policy_a, policy_b = BaselineTeam(), BaselineTeam()
     policy_a.reset(TeamSpec.of(env_a, "blue"), seed)
     policy_b.reset(TeamSpec("blue", server.agents, server.codec, server.field, 0.1), seed)

@@ -9,8 +9,8 @@ from controllers.link import FrameParser
 from controllers.packets import CommandPacket, StatusPacket, encode_status
 from fieldlink.serial_transport import SerialParams, SerialTransport
 from fieldlink.simulated_field import PtyPort
+from teamserver.client import RobotClient
 from tests.fieldlink.field_helpers import wait_for
-from ubot_env.team_server import RobotClient
 
 FAST = dict(reconnect_interval=0.05, write_timeout=0.01)
 

@@ -17,6 +17,7 @@ from fieldlink.ssl_vision import (
     geometry_from_packet,
     geometry_packet,
 )
+from teamserver.field import FieldLayout
 from ubot_env.params import FieldParams
 from ubot_env.vision import VisionFrame
 
@@ -117,7 +118,8 @@ def test_geometry_round_trip_in_si() -> None:
     (circle,) = geometry.arcs
     assert circle.name == "CenterCircle" and circle.radius == pytest.approx(0.5)
     assert geometry.camera_ids == (0,) and geometry.camera_heights == (pytest.approx(4.0),)
-    assert geometry.field_params() == field
+    assert geometry.field_params() == FieldLayout(length=field.length, width=field.width)
+    assert geometry.field_params(field) == field  # a simulated field keeps its walls
 
 
 def test_geometry_of_another_field() -> None:

@@ -58,7 +58,7 @@ def test_publisher_to_receiver_round_trip(vision_address: VisionAddress) -> None
             assert f.ball == pytest.approx(s.ball, abs=1e-6)
         assert rx.counters.geometries == 3  # before frames 1, 11 and 21
         assert rx.counters.detections == 25 and rx.counters.bad == 0
-        assert rx.geometry.field_params() == FieldParams()
+        assert rx.geometry.field_params(FieldParams()) == FieldParams()
         assert tx.datagrams == 28 and tx.send_errors == 0
 
 

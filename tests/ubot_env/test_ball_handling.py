@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from ubot_env.param_checks import override
+from controllers.param_checks import override
 from ubot_env.params import RobotParams
 from ubot_env.world import World
 

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
+from controllers.param_checks import override
 from ubot_env.field import goal_scored, in_playing_area
-from ubot_env.param_checks import override
 from ubot_env.params import WorldParams
 from ubot_env.world import World
 

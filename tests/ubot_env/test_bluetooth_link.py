@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
+from controllers.param_checks import ParameterError
 from ubot_env.bluetooth_link import BluetoothLink, LinkChannel, LinkParams
-from ubot_env.param_checks import ParameterError
 
 PACKET = b"$+0450-0100+090+0000+0000+000000990.".ljust(37, b"0")
 

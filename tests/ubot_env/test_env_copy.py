@@ -11,8 +11,8 @@ import sys
 import numpy as np
 import pytest
 
+from controllers.param_checks import ParameterError
 from ubot_env.infos import FLAT_INFO_KEYS, flat_info
-from ubot_env.param_checks import ParameterError
 from ubot_env.referee import MatchRules
 from ubot_env.soccer import parallel_env
 

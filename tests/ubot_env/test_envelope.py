@@ -7,10 +7,10 @@ import pytest
 
 from controllers import FirmwareConfig
 from controllers.config import PidGains
+from controllers.param_checks import override
 from ubot_env.arena import Arena
 from ubot_env.envelope import measure_envelope, move_bounds
 from ubot_env.manufacturing import ManufacturingTolerances
-from ubot_env.param_checks import override
 from ubot_env.params import RobotParams
 from ubot_env.section4 import SSL_ACCELERATION, SSL_TOP_SPEED, run_move
 

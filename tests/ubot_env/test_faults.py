@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from controllers.packets import VALID_VISION, decode_command
+from controllers.param_checks import ParameterError
 from ubot_env.arena import Arena
 from ubot_env.bluetooth_link import BluetoothLink, LinkChannel, LinkParams
 from ubot_env.faults import fault_catalogue, faulted_move, run_fault
-from ubot_env.param_checks import ParameterError
 from ubot_env.vision import VisionProfile, VisionServer
 
 PACKET = b"$+0450-0100+090+0000+0000+000000990."

@@ -19,7 +19,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from ubot_env.observation import ACTION_FIELDS
+from teamserver.observation import ACTION_FIELDS
 from ubot_env.referee import MatchRules
 from ubot_env.soccer import AGENTS, UbotSoccer2v2
 from ubot_env.world import WorldState

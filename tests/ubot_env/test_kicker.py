@@ -6,6 +6,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from controllers.param_checks import ParameterError
 from ubot_env.kicker import (
     KICKER_DRIVERS,
     PACK_RESISTANCE,
@@ -16,7 +17,6 @@ from ubot_env.kicker import (
     simulate_kick,
     speed_table,
 )
-from ubot_env.param_checks import ParameterError
 
 SOLENOID = SolenoidParams()
 ENHANCED = KICKER_DRIVERS["enhanced"]

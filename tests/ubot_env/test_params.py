@@ -4,8 +4,8 @@ import math
 
 import pytest
 
+from controllers.param_checks import ParameterError, override
 from ubot_env.manufacturing import ManufacturingTolerances, RobotBuild, WheelBuild
-from ubot_env.param_checks import ParameterError, override
 from ubot_env.params import (
     BallParams,
     BatteryParams,

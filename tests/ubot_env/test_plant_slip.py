@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
+from controllers.param_checks import override
 from ubot_env.manufacturing import RobotBuild
-from ubot_env.param_checks import override
 from ubot_env.params import RobotParams
 from ubot_env.world import World
 

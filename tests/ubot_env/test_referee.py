@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from ubot_env.param_checks import ParameterError
+from controllers.param_checks import ParameterError
 from ubot_env.params import BallParams, FieldParams, RobotParams
 from ubot_env.referee import MatchRules, Referee, from_team_frame, to_team_frame
 

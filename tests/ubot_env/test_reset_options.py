@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ubot_env.param_checks import ParameterError
+from controllers.param_checks import ParameterError
 from ubot_env.referee import MatchRules
 from ubot_env.single_agent import UbotSoccerSingle
 from ubot_env.soccer import UbotSoccer2v2

@@ -144,7 +144,7 @@ def test_observation_is_in_the_team_frame() -> None:
                                                 (1.0, -0.5, math.pi), (2.0, 0.0, math.pi)],
                                       "ball": (0.5, 0.2)})
     obs, *_ = e.step({})
-    from ubot_env.observation import decode_observation
+    from teamserver.observation import decode_observation
 
     blue, yellow = decode_observation(obs["blue_0"]), decode_observation(obs["yellow_0"])
     # Each stands 1 m behind the centre, facing its opponent's goal, in its own frame.
@@ -171,7 +171,7 @@ def test_a_goal_scores_rewards_and_restarts_from_a_kickoff() -> None:
     assert e.arena.world.robot_pose(0)[0] == pytest.approx(-0.25, abs=1e-3)
     # The goal fell late in the step, yet every robot has reported from its new place, and
     # the referee box says play has just restarted.
-    from ubot_env.observation import OBS_INDEX
+    from teamserver.observation import OBS_INDEX
 
     for agent in AGENTS:
         assert obs[agent][OBS_INDEX["self_status_age"]] < 0.1
@@ -348,7 +348,7 @@ def test_human_render_opens_a_window(monkeypatch) -> None:
 
 
 def test_docstring_documents_every_observation_entry() -> None:
-    from ubot_env.observation import OBSERVATION_FIELDS
+    from teamserver.observation import OBSERVATION_FIELDS
 
     assert all(f"`{f.name}`" in UbotSoccer2v2.__doc__ for f in OBSERVATION_FIELDS)
 

@@ -210,8 +210,8 @@ def test_a_robot_that_does_not_answer_is_one_clear_error() -> None:
         def ready(self) -> bool:
             return True
 
-    from ubot_env.team_server import RobotClient
-    from ubot_env.tuning.session import LinkTuningSession
+    from teamserver.client import RobotClient
+    from teamserver.tuning_session import LinkTuningSession
 
     clock = [0]
     client = RobotClient(0, Silent())

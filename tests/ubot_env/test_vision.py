@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from ubot_env.param_checks import ParameterError
+from controllers.param_checks import ParameterError
 from ubot_env.vision import VISION_PROFILES, VisionProfile, VisionServer, vision_profile
 
 POSES = np.array([[1.0, -0.5, 0.3], [-2.0, 1.0, 3.1]])

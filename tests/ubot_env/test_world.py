@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
+from controllers.param_checks import ParameterError, override
 from ubot_env import drivetrain
-from ubot_env.param_checks import ParameterError, override
 from ubot_env.params import RobotParams
 from ubot_env.world import BALL_COLLISION, ROBOT_COLLISION, World
 

@@ -37,11 +37,11 @@ import numpy as np
 from controllers.config import FirmwareConfig
 from controllers.tuning_client import DutyResponse
 from controllers.tuning_frames import MAX_EXCITATION_DUTY, SHAPES
+from teamserver.tuning_session import PERIOD_MS, LinkTuningSession, TuningLinkError
 from ubot_env.arena import Arena
 from ubot_env.link_params import LinkParams
 from ubot_env.manufacturing import ManufacturingTolerances
 from ubot_env.params import RobotParams
-from ubot_env.tuning.session import PERIOD_MS, LinkTuningSession, TuningLinkError
 
 RETRIES = 3  # requests resent before giving up
 START_TIMEOUT_MS = 300  # ms to wait for the robot's ``A`` (several link round trips)

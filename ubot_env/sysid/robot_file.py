@@ -32,8 +32,8 @@ from dataclasses import fields, is_dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from controllers.param_checks import ParameterError
 from ubot_env.manufacturing import ManufacturingTolerances, RobotBuild, WheelBuild
-from ubot_env.param_checks import ParameterError
 from ubot_env.params import BatteryParams, DriverParams, MotorParams, RobotParams, WheelParams
 
 FORMAT = "ubot-robot"

@@ -52,7 +52,7 @@ from controllers.config import LOOP_NAMES, WHEEL_LOOPS, Gains
 from controllers.pid import PidGains
 
 if TYPE_CHECKING:  # the tuning session imports the simulator's client
-    from ubot_env.tuning.session import LinkTuningSession
+    from teamserver.tuning_session import LinkTuningSession
 
 RULES = ("simc", "zn")
 PADE_ORDER = 3  # Padé approximation of the dead time; 3rd order is exact to < 1 % here

@@ -1,8 +1,8 @@
 """``UbotPidTuning``: a gymnasium env in which an action is a set of PID gains for the U-bot,
 and a step is a tuning experiment run over the robot's link, as a team server would run it.
 
-See :class:`UbotPidTuning` for the interface, ``ubot_env.tuning.features`` for what is measured
-and the cost, ``ubot_env.tuning.session`` for the experiments, and docs/tuning.md.
+See :class:`UbotPidTuning` for the interface, ``teamserver.tuning_features`` for what is measured
+and the cost, ``teamserver.tuning_session`` for the experiments, and docs/tuning.md.
 """
 
 from __future__ import annotations
@@ -16,20 +16,26 @@ import gymnasium
 import numpy as np
 
 from controllers.config import LOOP_NAMES, FirmwareConfig, Gains, Limits
+from controllers.param_checks import (
+    ParameterError,
+    override,
+    require,
+    require_int,
+    require_positive,
+)
 from controllers.pid import PidGains
-from ubot_env.arena import Arena
-from ubot_env.bluetooth_link import LinkParams
-from ubot_env.param_checks import ParameterError, override, require, require_int, require_positive
-from ubot_env.params import RobotParams
-from ubot_env.section4 import move_directions
-from ubot_env.tuning.features import (
+from teamserver.tuning_features import (
     MoveOutcome,
     MoveSummary,
     StepFeatures,
     TuningCost,
     step_features,
 )
-from ubot_env.tuning.session import LinkTuningSession, TuningLinkError
+from teamserver.tuning_session import LinkTuningSession, TuningLinkError
+from ubot_env.arena import Arena
+from ubot_env.bluetooth_link import LinkParams
+from ubot_env.params import RobotParams
+from ubot_env.section4 import move_directions
 from ubot_env.vision import VisionProfile, vision_profile
 
 # The loops each group of gains sets: the three wheels share one motor type, and x and y
@@ -258,7 +264,7 @@ class UbotPidTuning(gymnasium.Env):
     (``S``, confirmed by its ``K`` reply), the experiment is step tests (``T``) and the
     Section 4 moves as ordinary command packets, and everything measured comes back as the robot's
     step-test samples (``P``), its status packets and the vision frames
-    (``ubot_env.tuning.session``). The env never touches the firmware's objects, nor the
+    (``teamserver.tuning_session``). The env never touches the firmware's objects, nor the
     simulator's true poses, so the same experiment can tune a real robot over serial.
 
     Modes: ``"wheel"`` (the three wheel-speed loops, one shared gain set: same motor
@@ -299,7 +305,7 @@ class UbotPidTuning(gymnasium.Env):
     heading, as the paper measured them.
 
     ## Rewards
-    Minus the experiment's cost (``ubot_env.tuning.features.TuningCost``, docs/tuning.md): the
+    Minus the experiment's cost (``teamserver.tuning_features.TuningCost``, docs/tuning.md): the
     Section 4 cost of the moves (the paper's worst times and heading errors over its
     figures, with a steep price for missing them), plus weighted step-response costs of
     the turns and wheel steps. ``info["terms"]`` holds every term's value.

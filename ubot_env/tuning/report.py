@@ -22,10 +22,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from controllers import FirmwareConfig  # noqa: E402
-from ubot_env.arena import Arena  # noqa: E402
-from ubot_env.params import RobotParams  # noqa: E402
-from ubot_env.section4 import move_protocol, physical_envelope, step_response  # noqa: E402
-from ubot_env.tuning.features import (  # noqa: E402
+from teamserver.tuning_features import (  # noqa: E402
     PAPER_LONG_HEADING,
     PAPER_LONG_TIME,
     PAPER_SHORT_HEADING,
@@ -34,6 +31,9 @@ from ubot_env.tuning.features import (  # noqa: E402
     MoveSummary,
     Section4Cost,
 )
+from ubot_env.arena import Arena  # noqa: E402
+from ubot_env.params import RobotParams  # noqa: E402
+from ubot_env.section4 import move_protocol, physical_envelope, step_response  # noqa: E402
 
 MOVE_TIMEOUT = 10.0  # s; section4.run_move's timeout
 

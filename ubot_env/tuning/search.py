@@ -50,7 +50,7 @@ class SearchSetup:
         import hashlib
         from pathlib import Path
 
-        from ubot_env.param_checks import ParameterError
+        from controllers.param_checks import ParameterError
         from ubot_env.sysid.robot_file import read_robot_file
 
         read_robot_file(self.robot)  # raises, naming the file and what is wrong

@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 from controllers.config import Gains
+from teamserver.tuning_features import step_features
+from teamserver.tuning_session import LinkTuningSession
 from ubot_env.arena import Arena
 from ubot_env.tuning.classical import (
     MIN_DEAD_TIME,
@@ -19,8 +21,6 @@ from ubot_env.tuning.classical import (
     is_stable,
     pid_for,
 )
-from ubot_env.tuning.features import step_features
-from ubot_env.tuning.session import LinkTuningSession
 
 T = np.arange(40) * 0.02  # s, 20 ms samples as the robot sends them
 

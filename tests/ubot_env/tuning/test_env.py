@@ -16,13 +16,13 @@ from gymnasium.utils.env_checker import check_env
 import ubot_env  # noqa: F401  (registers the ids)
 from controllers import FirmwareConfig
 from controllers.config import Gains
+from controllers.param_checks import ParameterError
 from controllers.pid import Pid
-from ubot_env.param_checks import ParameterError
 from ubot_env.tuning.env import GainSpace, MoveExperiment, RobotVariation, UbotPidTuning
 from ubot_env.tuning.search import evaluate, objective
 from ubot_env.world import World
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 QUICK_MOVES = MoveExperiment(heading_offsets=(0.0, 90.0), repeats=1)
 
 

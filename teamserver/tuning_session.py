@@ -27,8 +27,8 @@ import numpy as np
 from controllers.config import WHEEL_LOOPS
 from controllers.pid import PidGains
 from controllers.tuning_client import StepResponse
-from ubot_env.team_server import RobotClient
-from ubot_env.tuning.features import REACH_RADIUS, MoveOutcome
+from teamserver.client import RobotClient
+from teamserver.tuning_features import REACH_RADIUS, MoveOutcome
 
 PERIOD_MS = 20  # ms; the firmware's control period, one step-test sample each (Sec. 3)
 REPLY_TIMEOUT_MS = 200  # ms; ours: several link round trips (8–12 ms each way + a period)

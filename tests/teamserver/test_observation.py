@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ubot_env.observation import (
+from teamserver.observation import (
     ACTION_SIZE,
     AGE_CAP,
     OBS_INDEX,

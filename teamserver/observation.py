@@ -21,9 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ubot_env.params import FieldParams
-from ubot_env.referee import Pose
-from ubot_env.vision import VisionFrame
+from teamserver.field import FieldLayout
+from teamserver.team_frame import Pose
+from teamserver.vision import VisionFrame
 
 AGE_CAP = 5.0  # s; ages (and never-seen objects) read as this at most
 ROBOT_SPEED_CAP = 5.0  # m/s; far above the U-bot's 1.9 m/s top speed
@@ -90,7 +90,7 @@ OBS_INDEX = {f.name: i for i, f in enumerate(OBSERVATION_FIELDS)}
 OBS_SIZE = len(OBSERVATION_FIELDS)
 
 
-def observation_bounds(field: FieldParams) -> tuple[np.ndarray, np.ndarray]:
+def observation_bounds(field: FieldLayout) -> tuple[np.ndarray, np.ndarray]:
     """(low, high) of every observation entry: positions within the walls."""
     ranges = {
         "x": field.wall_half_length, "y": field.wall_half_width, "unit": 1.0,
@@ -106,7 +106,7 @@ def observation_bounds(field: FieldParams) -> tuple[np.ndarray, np.ndarray]:
     return low, high
 
 
-def observation_table(field: FieldParams) -> str:
+def observation_table(field: FieldLayout) -> str:
     """The observation vector as a markdown table: index, name, meaning, unit, range."""
     low, high = observation_bounds(field)
     rows = ["| index | name | meaning | unit | range |", "| --- | --- | --- | --- | --- |"]
@@ -182,7 +182,7 @@ class ObservationBuilder:
     of every entry but the ages and flags.
     """
 
-    def __init__(self, field: FieldParams) -> None:
+    def __init__(self, field: FieldLayout) -> None:
         self.low, self.high = observation_bounds(field)
 
     @staticmethod
@@ -319,7 +319,7 @@ class ActionCodec:
     from the robot's own known pose, and θ to an offset of ±π.
     """
 
-    def __init__(self, field: FieldParams, relative: bool = False, reach: float = 1.0) -> None:
+    def __init__(self, field: FieldLayout, relative: bool = False, reach: float = 1.0) -> None:
         if not reach > 0:
             raise ValueError(f"ActionCodec reach must be > 0 (got {reach!r})")
         self.relative = relative

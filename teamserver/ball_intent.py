@@ -1,8 +1,8 @@
 """What a team server wants a robot's ball handling to do, in plain Python.
 
-``ubot_env.team_server`` may be compiled by mypyc (``ubot_compiled.build``); this value
+``teamserver.client`` may be compiled by mypyc (``ubot_compiled.build``); this value
 class, which users build and the client compares, keeps plain Python's validation and
-equality here either way. ``ubot_env.team_server`` re-exports it.
+equality here either way. ``teamserver.client`` re-exports it.
 """
 
 from dataclasses import dataclass

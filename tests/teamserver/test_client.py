@@ -27,7 +27,7 @@ class _Tap:
 
 
 def _client(rate=60, latency=13):
-    from ubot_env.team_server import RobotClient
+    from teamserver.client import RobotClient
 
     tap = _Tap()
     return RobotClient(0, tap, command_rate=rate, link_latency_ms=latency), tap

@@ -36,11 +36,16 @@ from controllers.packets import (
     encode_command_fields,
 )
 from controllers.tuning_client import TuningClient
-from ubot_env.ball_intent import BallIntent  # noqa: F401 - re-exported
-from ubot_env.observation import TeamCommand
-from ubot_env.referee import from_team_frame, to_team_frame
+from teamserver.ball_intent import BallIntent  # noqa: F401 - re-exported
+from teamserver.observation import TeamCommand
+from teamserver.team_frame import from_team_frame, to_team_frame
 
 KICK_WHEN = {"now": KICK_NOW, "on_ball": KICK_ON_BALL}
+# ms; the one-way latency a client adds to vision ages when it is told none: the simulated
+# default link's (``ubot_env.link_params.LinkParams().expected_latency_ms``, HC-05-class SPP:
+# 10 ms + half of its 0-20 ms jitter + 3 ms for a 37-byte command at 115200 baud; a test
+# checks the two agree)
+DEFAULT_LINK_LATENCY_MS = 23
 BALL_RESEND_MS = 100  # ms; several status round trips (20 ms period + two link latencies)
 
 

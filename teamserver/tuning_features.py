@@ -17,7 +17,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from ubot_env.param_checks import require_non_negative, require_positive, require_range
+from controllers.param_checks import require_non_negative, require_positive, require_range
 
 # The paper's Section 4 figures (worst of 20 tries), SI units.
 PAPER_SHORT_TIME = 1.7  # s; 0.5 m move to within 50 mm

@@ -1,0 +1,200 @@
+"""A team server's bookkeeping for the robots it drives, the same in simulation and on a field.
+
+:class:`TeamServerState` is what the 2v2 env (``ubot_env.soccer``, one state for all four
+agents) and the field team server (``fieldlink.field_team``, one for its team's two) both
+keep between packets: the vision tracker, which status packets it has read, the rules of
+ball handling (one kick per ``"now"``; ``"on_ball"`` re-armed only after the robot's own
+status packets showed the ball), how an action is checked, and how the observations are
+built. It reads and writes only the robots' ``RobotClient``s and the vision frames given to
+it, so a policy sees, and may say, exactly the same things in both.
+"""
+
+from __future__ import annotations
+
+import numbers
+import reprlib
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from controllers.packets import StatusPacket
+from teamserver.client import RobotClient, apply_command
+from teamserver.field import FieldLayout
+from teamserver.observation import (
+    ACTION_FIELDS,
+    ACTION_SIZE,
+    ActionCodec,
+    ObservationBuilder,
+    VisionTracker,
+)
+from teamserver.team_frame import TEAM_SIGN, TEAMS
+
+AGENTS = ("blue_0", "blue_1", "yellow_0", "yellow_1")  # the vision frames' robot order
+
+
+def shown(value: Any) -> str:
+    """A repr short enough for an error message, whatever a caller passed."""
+    return reprlib.repr(value)
+
+
+def check_action(agent: str, action: Any) -> np.ndarray:
+    """``action`` as ``ACTION_SIZE`` finite float64s, or a ValueError naming ``agent``.
+
+    Real numbers only: bool and integers count as numbers; complex (numpy would drop the
+    imaginary part), text (numpy would parse ``"0.5"``), dates and objects do not.
+    """
+    try:
+        a = np.asarray(action)
+        if a.dtype.kind == "O":  # e.g. Python ints beyond int64 among floats
+            items = a.ravel().tolist()
+            if all(isinstance(v, numbers.Real | np.bool_) for v in items):
+                a = np.array([float(v) for v in items]).reshape(a.shape)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise ValueError(f"{agent}: action must be {ACTION_SIZE} numbers "
+                         f"(got {shown(action)})") from exc
+    if a.dtype.kind not in "biuf":
+        raise ValueError(f"{agent}: action must be {ACTION_SIZE} numbers (float, int or "
+                         f"bool; got dtype {a.dtype}: {shown(action)})")
+    with np.errstate(over="ignore"):  # a long double beyond float64 becomes inf: rejected
+        a = a.astype(np.float64)
+    if a.shape != (ACTION_SIZE,):
+        raise ValueError(f"{agent}: action must have shape ({ACTION_SIZE},) "
+                         f"(got shape {a.shape})")
+    bad = ~np.isfinite(a)
+    if bad.any():
+        names = [ACTION_FIELDS[k][0] for k in np.flatnonzero(bad)]
+        raise ValueError(f"{agent}: action has non-finite values in {', '.join(names)} "
+                         f"(got {a.tolist()})")
+    return a
+
+
+class TeamServerState:
+    """The bookkeeping of a team server that drives ``agents`` (a subset of :data:`AGENTS`).
+
+    Args:
+        agents: the agents it drives, e.g. all four (the env) or ``("blue_0", "blue_1")``.
+        field: the field's lines (the observations' scale, the action codec's targets).
+        relative_targets, relative_reach: the action codec's (``ActionCodec``).
+        dribbler_level: the dribbler's level when an action turns it on (0..9).
+
+    :meth:`attach` gives it the robots' clients (again after a new set of links);
+    :meth:`on_frame` takes each vision frame, :meth:`note_statuses` looks at the status
+    packets once a firmware tick, :meth:`apply` carries out checked actions and
+    :meth:`observations` builds what the policies see.
+    """
+
+    def __init__(self, agents: Sequence[str], field: FieldLayout,
+                 relative_targets: bool = False, relative_reach: float = 1.0,
+                 dribbler_level: int = 9) -> None:
+        agents = tuple(agents)
+        unknown = [a for a in agents if a not in AGENTS]
+        if unknown or not agents or len(set(agents)) != len(agents):
+            raise ValueError(f"agents must be distinct names among {', '.join(AGENTS)} "
+                             f"(got {agents!r})")
+        self.agents = agents
+        self.field = field
+        self.dribbler_level = dribbler_level
+        self.codec = ActionCodec(field, relative_targets, relative_reach)
+        self.builder = ObservationBuilder(field)
+        self.tracker = VisionTracker(len(AGENTS))
+        self.index = {agent: AGENTS.index(agent) for agent in agents}
+        self.team = {agent: agent.split("_")[0] for agent in agents}
+        self._slot = {agent: k for k, agent in enumerate(agents)}
+        self._robot = [self.index[a] for a in agents]  # robot id (vision order) per slot
+        self._teams = [self.team[a] for a in agents]
+        self._sign = [TEAM_SIGN[t] for t in self._teams]
+        self._mate = [r + 1 if r % 2 == 0 else r - 1 for r in self._robot]
+        self._opponents = [(2, 3) if t == TEAMS[0] else (0, 1) for t in self._teams]
+        self._clients: list[RobotClient] = []
+        self._saw_ball = [False] * len(agents)
+        self._status_seen: list[StatusPacket | None] = [None] * len(agents)
+
+    # --- the robots ---------------------------------------------------------------------------
+    def attach(self, clients: Mapping[str, RobotClient], forget: bool = True) -> None:
+        """Drive these clients (one per agent) from now on; unless ``forget`` is False, what
+        was known (vision tracks, ball handling) is forgotten, as for new robots."""
+        missing = [a for a in self.agents if a not in clients]
+        if missing:
+            raise ValueError(f"no client for {', '.join(missing)}")
+        self._clients = [clients[a] for a in self.agents]
+        if forget:
+            self.restart()
+
+    @property
+    def clients(self) -> dict[str, RobotClient]:
+        return dict(zip(self.agents, self._clients, strict=True))
+
+    def restart(self) -> None:
+        """After a restart that moved the robots (a kick-off): forget the vision tracks and
+        the ball handling, as a team server does when robots are put down by hand."""
+        self.tracker.reset()
+        self._saw_ball = [False] * len(self.agents)
+        self._status_seen = [None] * len(self.agents)
+
+    def on_frame(self, frame) -> None:
+        """A vision frame has arrived (``teamserver.vision.VisionFrame``)."""
+        self.tracker.on_frame(frame)
+
+    def note_statuses(self) -> None:
+        """Remember which robots' status packets have shown the ball in the mouth since
+        their kick-on-ball was armed (call once a firmware tick, or after reading links)."""
+        seen, saw = self._status_seen, self._saw_ball
+        for k, client in enumerate(self._clients):
+            status = client.status
+            if status is not seen[k]:
+                seen[k] = status
+                if status is not None and status.possession:
+                    saw[k] = True
+
+    # --- what the policies say ----------------------------------------------------------------
+    def check_actions(self, actions: Any) -> dict[str, np.ndarray]:
+        """Every action checked (:func:`check_action`) before any is used; an agent left out
+        holds its target. Unknown agents and non-mappings raise, naming what was wrong."""
+        if not isinstance(actions, Mapping):
+            raise TypeError(f"actions must be a dict of agent -> action (got "
+                            f"{type(actions).__name__})")
+        checked = {}
+        for agent, action in actions.items():
+            if agent not in self._slot:
+                raise ValueError(f"unknown agent {agent!r}; this team server drives "
+                                 f"{', '.join(self.agents)}")
+            checked[agent] = check_action(agent, action)
+        return checked
+
+    def apply(self, agent: str, action: np.ndarray) -> None:
+        """Send a checked action's command to ``agent``'s robot."""
+        k = self._slot[agent]
+        self._saw_ball[k] = apply_command(self._clients[k], self._teams[k],
+                                          self.codec.decode(action), self.codec.relative,
+                                          self.dribbler_level, self._saw_ball[k])
+
+    # --- what the policies see ----------------------------------------------------------------
+    def observations(self, now_ms: int, score: tuple[int, int], time_left: float,
+                     since_restart_s: float, agents: Sequence[str] | None = None
+                     ) -> dict[str, np.ndarray]:
+        """Each agent's observation vector now, in its team's frame.
+
+        ``score`` is (blue, yellow); ``time_left`` the fraction of the match still to play;
+        ``since_restart_s`` the time since the last kick-off or restart.
+        """
+        statuses: list[Any] = [(None, False, 0.0)] * len(AGENTS)
+        for k, client in enumerate(self._clients):
+            st = client.status
+            if st is not None:
+                statuses[self._robot[k]] = ((st.x, st.y, st.theta), st.possession,
+                                            (now_ms - client.status_ms) / 1000.0)
+        snap = self.builder.snapshot(statuses, self.tracker, now_ms)
+        blue, yellow = score
+        out = {}
+        for agent in (self.agents if agents is None else agents):
+            k = self._slot[agent]
+            team = self._teams[k]
+            goals = (blue, yellow) if team == "blue" else (yellow, blue)
+            out[agent] = self.builder.build(self._sign[k], self._robot[k], self._mate[k],
+                                            self._opponents[k], snap, goals, time_left,
+                                            since_restart_s)
+        return out
+
+
+__all__ = ["AGENTS", "TeamServerState", "check_action", "shown"]
