@@ -54,10 +54,12 @@ bench: native
 	$(PY) -m scripts.bench --json out/bench.json
 	$(PY) -m scripts.bench_firmware
 
-# The SSL-Vision messages' Python module from our .proto (grpcio-tools' protoc, in the dev
-# extra); the result is committed, and a test checks it matches.
+# The SSL-Vision and SSL game-controller messages' Python modules from our .protos
+# (grpcio-tools' protoc, in the dev extra); the results are committed, and a test checks
+# they match.
+PROTOS = fieldlink/ssl_vision_wrapper.proto fieldlink/ssl_gc_referee_message.proto
 proto: $(STAMP)
-	$(PY) -m grpc_tools.protoc -Ifieldlink --python_out=fieldlink fieldlink/ssl_vision_wrapper.proto
+	$(PY) -m grpc_tools.protoc -Ifieldlink --python_out=fieldlink $(PROTOS)
 
 clean:
 	rm -rf $(VENV) out build .pytest_cache .ruff_cache .mypy_cache

@@ -16,9 +16,11 @@ However the team server ends (the match is over, an exception, Ctrl-C, SIGTERM),
 act is :meth:`FieldTeamServer.stop_robots`: every robot is told to stop and hold where it
 is, with its dribbler off and no kick.
 
-What a field does not give a team server, it does not get: the score reads 0–0 (no
-referee box is wired in), and the time since the last restart is the time since the
-match began.
+With ``game`` (``fieldlink.game_commands.RefereedPlay``) the SSL game controller
+referees: its commands are carried out on the clients (HALT at once, STOP slow and clear
+of the ball, kick-off places, cards), and the observation's score, time since the last
+restart and time left are the game controller's. Without it (no referee box), the score
+reads 0–0, and the time since the last restart is the time since the match began.
 """
 
 from __future__ import annotations
@@ -65,6 +67,22 @@ class VisionSource(Protocol):
     def poll(self) -> list[VisionFrame]: ...
 
 
+class GameSource(Protocol):
+    """The game controller's side of a match (``fieldlink.game_commands.RefereedPlay``)."""
+
+    heard: bool
+
+    def service(self, server: FieldTeamServer, now_ms: int) -> None: ...
+
+    def enforce(self, server: FieldTeamServer, urgent: bool = False) -> object: ...
+
+    def goals(self, team: str) -> tuple[int, int]: ...
+
+    def since_restart_s(self, now_ms: int) -> float | None: ...
+
+    def time_left(self, default: float) -> float: ...
+
+
 @dataclass
 class FieldRun:
     """What one :meth:`FieldTeamServer.run` did."""
@@ -92,6 +110,7 @@ class FieldTeamServer:
         decision_ms: time between decisions (the env's default: 100 ms).
         relative_targets, relative_reach, dribbler_level, command_rate: as the env's.
         link_latency_ms: the radio's one-way latency, added to vision ages.
+        game: the game controller's commands and score (None: no referee).
     """
 
     def __init__(self, team: str, transports: Sequence[Transport], vision: VisionSource,
@@ -99,7 +118,7 @@ class FieldTeamServer:
                  duration_s: float = 120.0, decision_ms: int = 100,
                  relative_targets: bool = False, relative_reach: float = 1.0,
                  dribbler_level: int = 9, command_rate: int = 60,
-                 link_latency_ms: int | None = None) -> None:
+                 link_latency_ms: int | None = None, game: GameSource | None = None) -> None:
         if team not in TEAMS:
             raise ValueError(f"team must be one of {TEAMS} (got {team!r})")
         if len(transports) != 2:
@@ -113,6 +132,7 @@ class FieldTeamServer:
         self.agents = (f"{team}_0", f"{team}_1")
         self.field = field if field is not None else FieldParams()
         self.vision = vision
+        self.game = game
         self.clock = clock
         self.duration_ms = int(round(duration_s * 1000))
         self.decision_ms = decision_ms
@@ -151,6 +171,8 @@ class FieldTeamServer:
             self.tracker.on_frame(frame)
             for agent, client in self.clients.items():
                 client.on_vision(frame.capture_ms, frame.robots[self._index[agent]])
+        if self.game is not None:  # a new command is carried out before commands go out
+            self.game.service(self, now_ms)
         for client in self.clients.values():
             client.update(now_ms)
         self.note_statuses()
@@ -167,9 +189,11 @@ class FieldTeamServer:
                     self._saw_ball[agent] = True
 
     def ready(self) -> bool:
-        """Whether every robot has reported and a vision frame has come in."""
+        """Whether every robot has reported, a vision frame has come in and (refereed)
+        the game controller has spoken."""
         return self.tracker.frames > 0 and all(c.status is not None
-                                               for c in self.clients.values())
+                                               for c in self.clients.values()) \
+            and (self.game is None or self.game.heard)
 
     # --- what the policy sees ---------------------------------------------------------------
     def observations(self, now_ms: int) -> dict[str, np.ndarray]:
@@ -183,9 +207,13 @@ class FieldTeamServer:
         snap = self._builder.snapshot(statuses, self.tracker, now_ms)
         elapsed = self.elapsed_ms(now_ms)
         left = max(0.0, 1.0 - elapsed / self.duration_ms)
+        goals, since = (0, 0), max(0.0, elapsed / 1000.0)
+        if self.game is not None:
+            goals, left = self.game.goals(self.team), self.game.time_left(left)
+            restart = self.game.since_restart_s(now_ms)
+            since = since if restart is None else restart
         return {agent: self._builder.build(self._sign, self._index[agent], self._mates[agent],
-                                           self._opponents, snap, (0, 0), left,
-                                           max(0.0, elapsed / 1000.0))
+                                           self._opponents, snap, goals, left, since)
                 for agent in self.agents}
 
     # --- what the policy says ---------------------------------------------------------------
@@ -245,6 +273,8 @@ class FieldTeamServer:
             result.frames += self.service(now)
             if now >= next_decision:
                 self.apply(act(self.observations(now)))
+                if self.game is not None:  # the referee's orders over the policy's
+                    self.game.enforce(self)
                 result.decisions += 1
                 if on_decision is not None:
                     on_decision(self, now)

@@ -18,7 +18,10 @@ interfaces instead of in-process team-server clients:
 - with four robots, the **referee** of ``ubot_env.match`` watches the truth: it places the
   ball again when it leaves the field or sticks, and after a goal it puts the robots in the
   kick-off formation and reboots them (robots put down by hand and switched on). A real
-  field has people for that; the score is in :attr:`SimulatedField.score`.
+  field has people for that; the score is in :attr:`SimulatedField.score`. Given a
+  ``game_controller`` address, what a game controller would say of each event goes out as
+  SSL Referee messages (``fieldlink.sim_game_controller``), so a team server plays a
+  refereed match.
 
 The robots' firmware runs with its command watchdog on (``FIELD_WATCHDOG_MS``), as a field
 robot's should be flashed (docs/field.md): a team server that dies leaves no robot driving.
@@ -51,6 +54,8 @@ import numpy as np
 from controllers import FirmwareConfig
 from controllers.config import Link
 from fieldlink.clock import ScaledClock
+from fieldlink.game_controller import GameControllerAddress
+from fieldlink.sim_game_controller import SimulatedGameController
 from fieldlink.ssl_vision import VisionIds
 from fieldlink.vision_udp import VisionAddress, VisionPublisher
 from ubot_env.arena import Arena, LinkEnd
@@ -215,6 +220,8 @@ class SimulatedField:
         speed: simulated time per real time (``fieldlink.clock``).
         seed: the arena's generator.
         on_event: called with each referee event (goals, balls out, kick-offs).
+        game_controller: where the referee's Referee messages go (four robots only;
+            None: none are sent). The first half lasts ``rules.duration_s``.
     """
 
     def __init__(self, ports: Sequence[str | os.PathLike | None], *,
@@ -222,7 +229,8 @@ class SimulatedField:
                  ids: VisionIds | None = None, link: LinkParams | None = None,
                  firmware: FirmwareConfig | None = None, rules: MatchRules | None = None,
                  poses: Sequence[Pose] | None = None, speed: float = 1.0, seed: int = 0,
-                 on_event: Callable[[MatchEvent], None] | None = None) -> None:
+                 on_event: Callable[[MatchEvent], None] | None = None,
+                 game_controller: GameControllerAddress | None = None) -> None:
         n = len(ports)
         if n < 1:
             raise ValueError("SimulatedField needs at least one robot")
@@ -247,10 +255,15 @@ class SimulatedField:
                                    max(rp.radius for rp in world.robot_params),
                                    world.params.timing.tick_ms)
         # The socket first: an address it cannot send from fails before a port is made.
+        epoch_s = time.time()
         self.publisher = VisionPublisher(address if address is not None else VisionAddress(),
-                                         self.ids, world.params.field, epoch_s=time.time())
+                                         self.ids, world.params.field, epoch_s=epoch_s)
+        self.game_controller = None
         self.ports: list[PtyPort | None] = []
         try:
+            if game_controller is not None and self.referee is not None:
+                self.game_controller = SimulatedGameController(
+                    game_controller, self.referee.rules.duration_s, epoch_s)
             for p in ports:
                 self.ports.append(PtyPort(p) if p is not None else None)
         except OSError:  # (a folder that cannot hold the symlink): undo what was made
@@ -258,6 +271,8 @@ class SimulatedField:
                 if made is not None:
                     made.close()
             self.publisher.close()
+            if self.game_controller is not None:
+                self.game_controller.close()
             raise
         self.bridges: list[SerialBridge | None] = []
         for i, port in enumerate(self.ports):
@@ -300,6 +315,8 @@ class SimulatedField:
 
     def _event(self, event: MatchEvent) -> None:
         self.events.append(event)
+        if self.game_controller is not None:
+            self.game_controller.on_event(event, self.score)
         if self.on_event is not None:
             self.on_event(event)
 
@@ -315,6 +332,8 @@ class SimulatedField:
         referee = self.referee
         if referee is None:
             return
+        if self.game_controller is not None:
+            self.game_controller.tick(self.match_ms)
         world = self.arena.world
         event = referee.check(self.match_ms, world.ball_state()[:2], world.robot_poses())
         if event is None:
@@ -369,6 +388,8 @@ class SimulatedField:
             if port is not None:
                 port.close()
         self.publisher.close()
+        if self.game_controller is not None:
+            self.game_controller.close()
 
     def __enter__(self) -> SimulatedField:
         return self

@@ -53,15 +53,16 @@ class VisionAddress:
     interface: str = "127.0.0.1"  # the local address multicast is sent and joined on
 
     def __post_init__(self) -> None:
+        kind = type(self).__name__  # (a subclass for another feed names itself)
         for name in ("host", "interface"):
             try:
                 ipaddress.IPv4Address(getattr(self, name))
             except ValueError:
-                raise ValueError(f"VisionAddress.{name} must be an IPv4 address "
+                raise ValueError(f"{kind}.{name} must be an IPv4 address "
                                  f"(got {getattr(self, name)!r})") from None
         if isinstance(self.port, bool) or not isinstance(self.port, int) \
                 or not 1 <= self.port <= 65535:
-            raise ValueError(f"VisionAddress.port must be 1..65535 (got {self.port!r})")
+            raise ValueError(f"{kind}.port must be 1..65535 (got {self.port!r})")
 
     @property
     def multicast(self) -> bool:
@@ -71,7 +72,41 @@ class VisionAddress:
     def parse(cls, text: str, interface: str = "127.0.0.1") -> VisionAddress:
         """``"224.5.23.2:10006"`` or ``"224.5.23.2"`` (the default port)."""
         host, _, port = text.rpartition(":") if ":" in text else (text, "", "")
-        return cls(host, int(port) if port else DEFAULT_PORT, interface)
+        return cls(host, int(port) if port else cls().port, interface)
+
+
+def open_listener(address: VisionAddress) -> socket.socket:
+    """A non-blocking UDP socket that hears ``address``: bound to the group and joined on
+    the interface (multicast), or bound to the address (unicast); shared with other
+    listeners on this host (SSL tools). Raises OSError (the socket closed)."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        if hasattr(socket, "SO_REUSEPORT"):  # several listeners on one host (SSL tools)
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
+        # Bound to the group, only its datagrams arrive (not others on that port).
+        sock.bind((address.host, address.port))
+        if address.multicast:
+            membership = socket.inet_aton(address.host) + socket.inet_aton(address.interface)
+            sock.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, membership)
+        sock.setblocking(False)
+    except OSError:
+        sock.close()
+        raise
+    return sock
+
+
+def open_sender(address: VisionAddress) -> socket.socket:
+    """A non-blocking UDP socket that sends to ``address``: multicast goes out on its
+    interface with a TTL of 1 and loops back to this host's listeners."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
+    if address.multicast:
+        sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 1)
+        sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_LOOP, 1)
+        sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF,
+                        socket.inet_aton(address.interface))
+    sock.setblocking(False)
+    return sock
 
 
 @dataclass
@@ -113,22 +148,7 @@ class VisionReceiver:
         self.field = field if field is not None else FieldParams()
         self.geometry: FieldGeometry | None = None
         self.counters = ReceiverCounters()
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
-        try:
-            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-            if hasattr(socket, "SO_REUSEPORT"):  # several listeners on one host (SSL tools)
-                self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
-            if address.multicast:
-                # Bound to the group, only its datagrams arrive (not others on that port).
-                self.sock.bind((address.host, address.port))
-                membership = socket.inet_aton(address.host) + socket.inet_aton(address.interface)
-                self.sock.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, membership)
-            else:
-                self.sock.bind((address.host, address.port))
-            self.sock.setblocking(False)
-        except OSError:
-            self.sock.close()
-            raise
+        self.sock = open_listener(address)
 
     def fileno(self) -> int:
         return self.sock.fileno()
@@ -194,13 +214,7 @@ class VisionPublisher:
         self._published = 0
         self.datagrams = 0
         self.send_errors = 0
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
-        if address.multicast:
-            self.sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 1)
-            self.sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_LOOP, 1)
-            self.sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF,
-                                 socket.inet_aton(address.interface))
-        self.sock.setblocking(False)
+        self.sock = open_sender(address)
 
     def publish(self, frame: VisionFrame, sent_ms: int | None = None) -> None:
         """Send ``frame`` (times on the sender's ms clock); ``sent_ms`` defaults to its

@@ -8,7 +8,10 @@
 Each robot with a port runs its firmware behind a simulated Bluetooth link ending in a
 terminal, ``DIR/<agent>`` (a symlink, as ``/dev/rfcomm0`` names a Bluetooth port); robots
 without one hold still. Vision frames go out as SSL-Vision packets when they arrive; the
-referee restarts play after goals and balls out, and the score is printed as it changes.
+referee restarts play after goals and balls out, and the score is printed as it changes;
+with four robots the referee's decisions go out as SSL game-controller messages too
+(``--referee-address``, 224.5.23.1:10003; ``--no-referee`` sends none), so a team server
+plays a refereed match.
 Runs until Ctrl-C (or ``--duration`` s of simulated time). The robots' firmware has its
 command watchdog on (``--watchdog-ms``, 200 ms; 0 for the paper's firmware, which has none).
 A mistake in the options is one ``error:`` line and exit status 2, before anything is made.
@@ -19,6 +22,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from fieldlink.clock import ScaledClock
+from fieldlink.game_controller import GameControllerAddress
 from fieldlink.sim_field import FIELD_WATCHDOG_MS, SimulatedField, field_firmware
 from fieldlink.ssl_vision import VisionIds
 from fieldlink.vision_udp import VisionAddress
@@ -39,6 +43,11 @@ def main(argv: list[str] | None = None) -> None:
                         help="where vision goes: SSL-Vision's group (or unicast) and port")
     parser.add_argument("--interface", default="127.0.0.1",
                         help="local address multicast goes out on")
+    parser.add_argument("--referee-address", default="224.5.23.1:10003",
+                        help="where the game controller's messages go: group (or unicast) "
+                        "and port")
+    parser.add_argument("--no-referee", action="store_true",
+                        help="send no game-controller messages")
     parser.add_argument("--vision-ids", default="blue:0,blue:1,yellow:0,yellow:1")
     parser.add_argument("--kickoff", choices=("blue", "yellow", "random"), default="random")
     parser.add_argument("--speed", type=cli.positive_float, default=1.0,
@@ -58,6 +67,12 @@ def main(argv: list[str] | None = None) -> None:
     address = cli.parsed(parser, "--address", args.address, VisionAddress.parse)
     address = cli.parsed(parser, "--interface", args.interface,
                          lambda interface: VisionAddress(address.host, address.port, interface))
+    referee = None if args.no_referee else cli.parsed(
+        parser, "--referee-address", args.referee_address,
+        lambda text: GameControllerAddress.parse(text, address.interface))
+    if referee is not None and (referee.host, referee.port) == (address.host, address.port):
+        parser.error(f"--referee-address {args.referee_address}: the same as --address "
+                     f"(the game controller has its own port)")
     ids = cli.parsed(parser, "--vision-ids", args.vision_ids, VisionIds.parse)
     if len(ids.robots) != len(AGENTS):
         parser.error(f"--vision-ids {args.vision_ids}: name the four robots "
@@ -81,7 +96,7 @@ def main(argv: list[str] | None = None) -> None:
         field = SimulatedField([args.ports / a if a in wanted else None for a in AGENTS],
                                vision=args.vision, address=address, ids=ids,
                                firmware=firmware, rules=MatchRules(first_kickoff=args.kickoff),
-                               speed=args.speed, seed=args.seed)
+                               speed=args.speed, seed=args.seed, game_controller=referee)
     except OSError as error:
         raise cli.UsageError(f"cannot set up the field (--ports {args.ports}, --address "
                              f"{args.address} on --interface {args.interface}): "
@@ -92,8 +107,9 @@ def main(argv: list[str] | None = None) -> None:
             if port is not None:
                 print(f"{agent}: {port.path} -> {port.device}")
         watchdog = f"{args.watchdog_ms} ms" if args.watchdog_ms else "off"
-        print(f"vision: {args.address} on {args.interface}; speed {args.speed}x; "
-              f"firmware watchdog {watchdog}", flush=True)
+        gc = "off" if field.game_controller is None else args.referee_address
+        print(f"vision: {args.address} on {args.interface}; referee {gc}; speed "
+              f"{args.speed}x; firmware watchdog {watchdog}", flush=True)
         for event in field.events:
             report(event)
         try:

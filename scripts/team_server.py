@@ -10,8 +10,11 @@ and SSL-Vision, by the same team-server code.
 ``sim`` plays a whole match in-process (``UbotSoccer2v2``: both teams, the referee).
 ``field`` drives this team's two robots: a ``RobotClient`` per serial port, the vision
 feed from SSL-Vision's multicast group (224.5.23.2:10006 by default), the wall clock; the
-policy sees the env's observations and its actions go out as the env's would. The
-``--policy`` is any name ``agents.registry.make_team`` knows. docs/field.md has the details.
+policy sees the env's observations and its actions go out as the env's would. The SSL
+game controller referees (its Referee messages from 224.5.23.1:10003 by default: HALT,
+STOP, kick-offs, free kicks, penalties, ball placement, score, cards); ``--no-referee``
+plays without one. The ``--policy`` is any name ``agents.registry.make_team`` knows.
+docs/field.md has the details.
 
 Every check (the options, the policy, the vision socket, each serial port) runs before the
 match; a mistake is one ``error:`` line and exit status 2 (``scripts/cli.py``). A port that
@@ -66,6 +69,11 @@ def main(argv: list[str] | None = None) -> dict:
                         "address to join the vision group on (the vision network's card)")
     parser.add_argument("--vision-ids", default="blue:0,blue:1,yellow:0,yellow:1",
                         help="SSL colour:id of blue_0, blue_1, yellow_0, yellow_1")
+    parser.add_argument("--referee-address", default="224.5.23.1:10003", help="field mode: "
+                        "the SSL game controller's group (or a unicast address) and port, "
+                        "joined on --interface")
+    parser.add_argument("--no-referee", action="store_true", help="field mode: play without "
+                        "a game controller (the score reads 0-0, no restarts)")
     parser.add_argument("--turned", action="store_true", help="field mode: blue defends "
                         "SSL's positive half (our world frame is SSL's turned by π)")
     parser.add_argument("--speed", type=cli.positive_float, default=1.0, help="field mode: "
@@ -133,11 +141,20 @@ def _field_checks(args, parser: cli.ArgumentParser):
     if len(ids.robots) != 4:
         parser.error(f"--vision-ids {args.vision_ids}: name the four robots blue_0, blue_1, "
                      f"yellow_0, yellow_1 (got {len(ids.robots)})")
+    referee = None
+    if not args.no_referee:
+        from fieldlink.game_controller import GameControllerAddress
+
+        referee = cli.parsed(parser, "--referee-address", args.referee_address,
+                             lambda text: GameControllerAddress.parse(text, address.interface))
+        if (referee.host, referee.port) == (address.host, address.port):
+            parser.error(f"--referee-address {args.referee_address}: the same as "
+                         f"--vision-address (the game controller has its own port)")
     try:
         clock = ScaledClock(args.speed)
     except ValueError as error:
         parser.error(f"--speed {args.speed:g}: {error}")
-    return agents, params, address, ids, clock
+    return agents, params, address, ids, clock, referee
 
 
 def _open_ports(transports, params, allow_missing: bool, timeout_s: float) -> None:
@@ -184,7 +201,7 @@ def _field(args, parser: cli.ArgumentParser, policy) -> dict:
     from fieldlink.serial_transport import SerialTransport
     from fieldlink.vision_udp import VisionReceiver
 
-    agents, params, address, ids, clock = _field_checks(args, parser)
+    agents, params, address, ids, clock, referee = _field_checks(args, parser)
     with ExitStack() as stack:
         try:
             receiver = stack.enter_context(VisionReceiver(address, ids, clock.now_ms,
@@ -192,10 +209,22 @@ def _field(args, parser: cli.ArgumentParser, policy) -> dict:
         except OSError as error:
             raise cli.UsageError(f"--vision-address {args.vision_address} on --interface "
                                  f"{args.interface}: {error.strerror or error}") from None
+        game = None
+        if referee is not None:
+            from fieldlink.game_commands import RefereedPlay
+            from fieldlink.game_controller import GameControllerReceiver
+
+            try:
+                game = RefereedPlay(stack.enter_context(GameControllerReceiver(
+                    referee, clock.now_ms, turned=args.turned)), args.team)
+            except OSError as error:
+                raise cli.UsageError(f"--referee-address {args.referee_address} on "
+                                     f"--interface {args.interface}: "
+                                     f"{error.strerror or error}") from None
         transports = {a: stack.enter_context(SerialTransport(params[a])) for a in agents}
         _open_ports(transports, params, args.allow_missing_ports, args.open_timeout)
         server = FieldTeamServer(args.team, [transports[a] for a in agents], receiver, clock,
-                                 duration_s=args.duration)
+                                 duration_s=args.duration, game=game)
         try:
             policy.reset(TeamSpec(args.team, server.agents, server.codec, server.field,
                                   server.decision_ms / 1000.0), args.seed)
@@ -211,6 +240,7 @@ def _field(args, parser: cli.ArgumentParser, policy) -> dict:
                            "dropped": dict(counters.dropped),
                            "receive_errors": counters.receive_errors,
                            "geometry": receiver.geometry is not None},
+                "referee": game.report() if game is not None else None,
                 "stop_commands": stopped, "robots": link_report(server)}
 
 
@@ -226,6 +256,16 @@ def _summary(result: dict) -> str:
     lines.append(f"  vision: {vision['datagrams']} datagrams, dropped "
                  f"{vision['dropped'] or 'none'}; stop commands written "
                  f"{', '.join(f'{a} x{n}' for a, n in result['stop_commands'].items())}")
+    referee = result["referee"]
+    if referee is not None:
+        blue, yellow = referee["score"]
+        lines.append(f"  referee: {referee['datagrams']} datagrams, dropped "
+                     f"{referee['dropped'] or 'none'}; commands {referee['commands'] or 'none'}"
+                     f"; last {referee['stage']} {referee['command']}, blue {blue} : {yellow} "
+                     f"yellow")
+        if not referee["heard"]:
+            lines.append("  warning: no message from the game controller, so the robots were "
+                         "halted (--referee-address? --no-referee to play without one)")
     if not result["ready"]:
         lines.append("  warning: no status packet from every robot, or no vision frame, "
                      "before the match began (ports? vision address and interface?)")
