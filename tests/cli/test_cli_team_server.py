@@ -60,6 +60,11 @@ TEAM_SERVER_MISTAKES = [
     ([*FIELD, "--vision-ids", "blue:x"], ["--vision-ids", "colour:id"]),
     ([*FIELD, "--vision-ids", "blue:0,blue:1,yellow:0"], ["--vision-ids", "four robots"]),
     ([*FIELD, "--vision-ids", "blue:0,blue:0,yellow:0,yellow:1"], ["--vision-ids", "twice"]),
+    ([*FIELD, "--referee-address", "gc.local:10003"], ["--referee-address", "IPv4"]),
+    ([*FIELD, "--referee-address", "224.5.23.1:70000"], ["--referee-address", "1..65535"]),
+    ([*FIELD, "--referee-address", "224.5.23.1:gc"], ["--referee-address", "gc"]),
+    ([*FIELD, "--referee-address", "224.5.23.2:10006"],
+     ["--referee-address", "same as --vision-address"]),
 ]
 
 
@@ -140,10 +145,13 @@ def _sim_field_mistakes(tmp_path):
         ([*ports, "--watchdog-ms", "-1"], ["--watchdog-ms"]),
         ([*ports, "--kickoff", "red"], ["--kickoff", "red"]),
         ([*ports, "--vision", "bogus"], ["--vision", "bogus"]),
+        ([*ports, "--referee-address", "gc.local"], ["--referee-address", "IPv4"]),
+        ([*ports, "--referee-address", "224.5.23.2:10006"],
+         ["--referee-address", "same as --address"]),
     ]
 
 
-SIM_FIELD_CASES = 17
+SIM_FIELD_CASES = 19
 
 
 @pytest.mark.parametrize("case", range(SIM_FIELD_CASES))

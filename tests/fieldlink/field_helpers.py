@@ -141,3 +141,14 @@ def bad_datagrams() -> list[tuple[str, str, bytes]]:
 
 def good_detection() -> bytes:
     return _detection()
+
+
+def loopback_referee_address():
+    """The game controller's group on a free port of the loopback (unicast if multicast
+    fails), as for vision."""
+    from fieldlink.game_controller import DEFAULT_GROUP as GC_GROUP
+    from fieldlink.game_controller import GameControllerAddress
+
+    port = free_udp_port()
+    return GameControllerAddress(GC_GROUP if multicast_available() else "127.0.0.1", port,
+                                 "127.0.0.1")

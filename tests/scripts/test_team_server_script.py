@@ -15,7 +15,10 @@ if importlib.util.find_spec("serial") is None or importlib.util.find_spec("googl
 
 from fieldlink.sim_field import SimulatedField  # noqa: E402
 from scripts import sim_field, team_server  # noqa: E402
-from tests.fieldlink.field_helpers import loopback_vision_address  # noqa: E402
+from tests.fieldlink.field_helpers import (  # noqa: E402
+    loopback_referee_address,
+    loopback_vision_address,
+)
 from ubot_env.match import MatchRules  # noqa: E402
 
 
@@ -46,7 +49,7 @@ def test_a_short_match_over_ptys_and_udp(tmp_path) -> None:
             "--mode", "field", "--team", "blue", "--policy", "baseline", "--duration",
             str(seconds), "--port", f"blue_0={ports[0]}", "--port", f"blue_1={ports[1]}",
             "--vision-address", f"{address.host}:{address.port}",
-            "--interface", address.interface, "--json"])
+            "--interface", address.interface, "--no-referee", "--json"])
         field.stop()
         moved = np.hypot(*(field.arena.world.robot_poses()[:2, :2] - start[:2, :2]).T)
         ball = field.arena.world.ball_state()
@@ -72,12 +75,46 @@ def test_a_short_match_over_ptys_and_udp(tmp_path) -> None:
 
 def test_sim_field_script_runs_and_reports(tmp_path, capsys) -> None:
     address = loopback_vision_address()
+    referee = loopback_referee_address()
     sim_field.main(["--ports", str(tmp_path), "--duration", "0.3", "--kickoff", "blue",
-                    "--address", f"{address.host}:{address.port}"])
+                    "--address", f"{address.host}:{address.port}",
+                    "--referee-address", f"{referee.host}:{referee.port}"])
     out = capsys.readouterr().out
     assert f"blue_0: {tmp_path / 'blue_0'} -> /dev/pts/" in out
     assert "kickoff  blue" in out and "0.3 s simulated: blue 0 : 0 yellow" in out
     assert not (tmp_path / "blue_0").exists()  # the ports go with the field
+
+
+@pytest.mark.timeout(90)
+def test_a_refereed_match_end_to_end(tmp_path) -> None:
+    """issue 20: the simulated field's referee speaks as a game controller; the team server
+    follows it: its score, its restarts, and the HALT at the end of the half."""
+    address, referee = loopback_vision_address(), loopback_referee_address()
+    ports = [tmp_path / "blue_0", tmp_path / "blue_1", None, None]
+    seconds = 8.0
+    field = SimulatedField(ports, address=address, seed=0, game_controller=referee,
+                           rules=MatchRules(first_kickoff="blue", duration_s=seconds - 3))
+    with field:
+        field.start()
+        result = team_server.main([
+            "--mode", "field", "--team", "blue", "--policy", "baseline", "--duration",
+            str(seconds), "--port", f"blue_0={ports[0]}", "--port", f"blue_1={ports[1]}",
+            "--vision-address", f"{address.host}:{address.port}", "--interface",
+            address.interface, "--referee-address", f"{referee.host}:{referee.port}",
+            "--json"])
+        field.stop()
+        issued = [command for _, command in field.game_controller.issued]
+    gc = result["referee"]
+    print(issued, gc)  # (shown when it fails)
+    assert result["ready"] and gc["heard"] and gc["bad"] == 0
+    assert gc["score"] == list(field.score)  # the game controller's score is the field's
+    assert gc["commands"]["NORMAL_START"] >= 1 and gc["stage"] == "POST_GAME"
+    assert gc["command"] == "HALT" and issued[-1] == "HALT"
+    assert gc["orders"]["play"] > 0 and gc["orders"]["halt"] > 0
+    if field.score != (0, 0):  # a goal: STOP, then (time allowing) yellow's kick-off
+        assert "STOP" in gc["commands"]
+        if "PREPARE_KICKOFF_YELLOW" in issued[:-1]:
+            assert "PREPARE_KICKOFF_YELLOW" in gc["commands"]
 
 
 # --- issue 19: any datagram, any exit -----------------------------------------------------
@@ -121,7 +158,7 @@ def _field_args(ports, address, seconds: float) -> list[str]:
     return ["--mode", "field", "--team", "blue", "--policy", "baseline", "--duration",
             str(seconds), "--port", f"blue_0={ports[0]}", "--port", f"blue_1={ports[1]}",
             "--vision-address", f"{address.host}:{address.port}",
-            "--interface", address.interface, "--json"]
+            "--interface", address.interface, "--no-referee", "--json"]
 
 
 def _assert_told_to_stop(field, links, poses_then=None) -> None:
