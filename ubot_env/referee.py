@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controllers.param_checks import ParameterError, require, require_non_negative, require_positive
+from teamserver.formation import KICKOFF
 from teamserver.team_frame import (  # noqa: F401 - re-exported: the rules name them
     TEAM_SIGN,
     TEAMS,
@@ -54,8 +55,8 @@ class MatchRules:
     goal_ends_episode: bool = False  # a goal terminates the episode (else: kick-off)
     goal_limit: int | None = None  # goals by one team that end the match (None: no limit)
     first_kickoff: str = "random"  # "blue", "yellow" or "random" (the env's generator)
-    kicking_formation: tuple[Pose, Pose] = ((-0.25, 0.0, 0.0), (-1.6, 0.6, 0.0))
-    defending_formation: tuple[Pose, Pose] = ((-0.75, 0.0, 0.0), (-1.6, -0.6, 0.0))
+    kicking_formation: tuple[Pose, Pose] = KICKOFF.kicking_formation  # teamserver.formation
+    defending_formation: tuple[Pose, Pose] = KICKOFF.defending_formation
     formation_jitter: float = 0.05  # m; uniform ± on each formation x and y (0: exact)
     restart_inset: float = 0.15  # m; a ball out is put back this far inside the line
     restart_clearance: float = 0.15  # m; free space between a placed ball and any robot body
