@@ -1,6 +1,6 @@
 """Validation and override helpers shared by every parameter dataclass.
 
-Parameters are frozen dataclasses in SI units (see ``ubot_env.params``). A bad
+Parameters are frozen dataclasses in SI units (the firmware's, the world's). A bad
 value fails at construction with a :class:`ParameterError` that names the
 class and the field, and overrides go through :func:`override`, which refuses
 names that do not exist instead of silently ignoring them.

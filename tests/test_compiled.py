@@ -150,7 +150,7 @@ def test_a_build_that_is_not_used_says_so_once(tmp_path):
     """A copy of the packages with a manifest claiming another source: the import falls
     back to plain Python with one NativeBuildWarning naming the changed file."""
     import shutil
-    for package in ("controllers", "ubot_env", "ubot_compiled"):
+    for package in sorted({m.split(".")[0] for m in build.COMPILED_MODULES} | {"ubot_compiled"}):
         shutil.copytree(ROOT / package, tmp_path / package,
                         ignore=shutil.ignore_patterns("__pycache__"))
     manifest = build._manifest()

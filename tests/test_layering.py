@@ -122,7 +122,8 @@ def test_a_team_server_needs_no_simulator_and_no_rl_library() -> None:
     """The field team server and the team-server part import no simulator (pymunk, numba,
     ubot_env) and no RL library (gymnasium, pettingzoo, torch, stable_baselines3)."""
     code = ("import sys, teamserver.state, teamserver.tuning_session, fieldlink.field_team, "
-            "fieldlink.field_robot, fieldlink.vision_udp\n"
+            "fieldlink.field_robot, fieldlink.vision_udp, fieldlink.game_controller, "
+            "fieldlink.game_commands\n"
             "heavy = ('pymunk', 'numba', 'ubot_env', 'gymnasium', 'pettingzoo', 'torch', "
             "'stable_baselines3')\n"
             "print(','.join(m for m in heavy if m in sys.modules))")
