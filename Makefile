@@ -24,16 +24,16 @@ $(STAMP): pyproject.toml
 # they import, the interpreter or mypy changed; if the build cannot run, everything still
 # works as plain Python.
 native: $(STAMP)
-	$(PY) -m scripts.build_native --if-stale || true
+	$(PY) -m ubot_cli.build_native --if-stale || true
 
 demo: native
-	$(PY) -m scripts.play
+	$(PY) -m ubot_cli.play
 
 paper: native
-	$(PY) -m scripts.reproduce_paper
+	$(PY) -m ubot_cli.reproduce_paper
 
 physics-demo: native
-	$(PY) -m scripts.demo_physics
+	$(PY) -m ubot_cli.demo_physics
 
 test: native
 	$(PY) -m pytest -q -m "not slow"
@@ -51,8 +51,8 @@ lint: $(STAMP)
 	$(PY) -m ruff check .
 
 bench: native
-	$(PY) -m scripts.bench --json out/bench.json
-	$(PY) -m scripts.bench_firmware
+	$(PY) -m ubot_cli.bench --json out/bench.json
+	$(PY) -m ubot_cli.bench_firmware
 
 # The SSL-Vision messages' Python module from our .proto (grpcio-tools' protoc, in the dev
 # extra); the result is committed, and a test checks it matches.

@@ -21,7 +21,7 @@ The bar a trained policy must clear (:attr:`EvaluationSummary.beats_opponent`):
 over at least ``BAR_MIN_MATCHES`` matches, the lower bound of the Wilson 95 %
 interval of its score rate ``(W + D/2) / N`` is above one half.
 
-``agents.match_runner`` plays the matches; ``scripts/evaluate.py`` writes what these
+``agents.match_runner`` plays the matches; ``ubot_cli/evaluate.py`` writes what these
 functions say.
 """
 

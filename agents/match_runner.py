@@ -2,7 +2,7 @@
 
 :func:`evaluate` plays every match of an :class:`EvaluationConfig` and returns
 an :class:`EvaluationRun`: the records in match order and their
-:class:`~agents.evaluation.EvaluationSummary`. It is what ``scripts/evaluate.py``
+:class:`~agents.evaluation.EvaluationSummary`. It is what ``ubot_cli/evaluate.py``
 runs, and what a training callback can call for a periodic evaluation against
 the baseline::
 

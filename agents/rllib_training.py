@@ -1,6 +1,6 @@
 """Training a team strategy with Ray RLlib's PPO, rollouts spread over a Ray cluster.
 
-``scripts/train_rllib.py`` is the command line over :func:`train`. One
+``ubot_cli/train_rllib.py`` is the command line over :func:`train`. One
 :class:`RllibTrainConfig` says everything a run needs and is saved beside its
 outputs (``config.json``). The run:
 

@@ -1,6 +1,6 @@
 """Training a team strategy with stable-baselines3: the config, the callbacks, the run.
 
-``scripts/train_strategy.py`` is the command line over :func:`train`. One
+``ubot_cli/train_strategy.py`` is the command line over :func:`train`. One
 :class:`TrainConfig` (a TOML file, flags on top) says everything a run needs,
 and is saved beside its outputs, so a run can be repeated or resumed:
 
@@ -538,7 +538,7 @@ def start_run_folder(config: TrainConfig, out: Path, *, resume: ResumePoint | No
 
 
 def resume_command(out: Path) -> str:
-    return f"python -m scripts.train_strategy --resume {out}"
+    return f"python -m ubot_cli.train_strategy --resume {out}"
 
 
 def train(config: TrainConfig, out: str | Path, resume: str | Path | ResumePoint | None = None,

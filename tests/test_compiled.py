@@ -93,7 +93,7 @@ def test_the_dependencies_are_every_first_party_module_the_compiled_ones_reach()
     # Reached through imports of imports: the arena imports the world, which imports params.
     assert {"ubot_env.world", "ubot_env.params", "ubot_env.manufacturing", "controllers",
             "ubot_env"} <= closure.keys()
-    assert not any(name.split(".")[0] in ("numpy", "pymunk", "agents", "scripts")
+    assert not any(name.split(".")[0] in ("numpy", "pymunk", "agents", "ubot_cli")
                    for name in closure)
 
 

@@ -1,7 +1,7 @@
 """The loader of the mypyc build: compiled copies of the hot modules, used only while current.
 
 The firmware and link modules run every 2 ms tick of every robot, so a match spends most of
-its time in them. ``make native`` (``python -m scripts.build_native``, which calls
+its time in them. ``make native`` (``python -m ubot_cli.build_native``, which calls
 :mod:`ubot_compiled.build`) compiles them ahead of time with mypyc into ``build/native/``,
 next to a manifest. The manifest says which modules of which package it compiled, and the
 digest of every file the build depended on: each compiled module's source *and* every

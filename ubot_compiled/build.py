@@ -1,6 +1,6 @@
 """Compile the hot modules with mypyc into build/native, with a manifest the loader trusts.
 
-``python -m scripts.build_native`` is the command; this is the work. The build runs in a
+``python -m ubot_cli.build_native`` is the command; this is the work. The build runs in a
 scratch folder under ``build/`` (mypyc's C files, its ``ops.txt``, setuptools' objects and
 mypy's cache all stay there) and replaces ``build/native`` only when it is whole; the
 scratch folder is removed either way, and ``make clean`` removes ``build/``.

@@ -3,7 +3,7 @@
 
 A :class:`Fault` is configuration only: the Bluetooth link's parameters, the vision
 profile and the firmware configuration the robot runs with. :func:`fault_catalogue`
-lists the ones ``scripts/fault_table.py`` tabulates in docs/reliability.md; each is built
+lists the ones ``ubot_cli/fault_table.py`` tabulates in docs/reliability.md; each is built
 on a base vision profile (``ssl`` by default, so a row shows the fault and nothing else).
 :func:`run_fault` runs the Section 4 move protocol under one and reports, besides the
 paper's times and heading errors, how far the robot ever strayed from its path: a robot

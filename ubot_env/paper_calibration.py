@@ -1,5 +1,5 @@
 """How the defaults were calibrated to the paper's Section 4: the knobs, the objective, the
-search (``scripts/calibrate_paper.py``; needs the ``tune`` extra for Optuna).
+search (``ubot_cli/calibrate_paper.py``; needs the ``tune`` extra for Optuna).
 
 Every physical part number and every firmware rule is chosen on its own grounds
 (docs/calibration.md). What remains unknown is searched here, against the two-sided bands

@@ -147,7 +147,7 @@ class UbotSoccer2v2(ParallelEnv):
     ``VisionProfile``), ``relative_targets``, ``relative_reach``,
     ``command_rate``, ``dribbler_level`` (digit 1..9 for "on"), ``robots``
     (four ``RobotParams`` or robot files, or one of either for all four: a robot file is a
-    ``robot.json`` that ``scripts.calibrate`` writes), ``world``, ``link``, ``firmware``,
+    ``robot.json`` that ``ubot_cli.calibrate`` writes), ``world``, ``link``, ``firmware``,
     ``warmup_ticks``, ``pixels_per_metre`` (rendering), ``info_format`` ("rich" or
     "flat").
 

@@ -220,7 +220,7 @@ def test_match_runner_reloads_a_checkpoint_saved_again(untrained_checkpoint) -> 
 @pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_a_tiny_rllib_run_saves_a_checkpoint_that_plays(tmp_path) -> None:
-    from scripts.train_rllib import main
+    from ubot_cli.train_rllib import main
 
     out = tmp_path / "run"
     summary = main(["--iterations", "2", "--num-env-runners", "1", "--num-cpus", "2",

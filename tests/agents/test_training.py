@@ -12,7 +12,7 @@ from agents.registry import make_team
 from agents.team import play_match
 from agents.training import TrainConfig, build_model, train
 from agents.training_env import make_team_vec_env
-from scripts import train_strategy
+from ubot_cli import train_strategy
 from ubot_env.match import MatchRules
 from ubot_env.soccer import UbotSoccer2v2
 

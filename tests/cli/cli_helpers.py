@@ -1,10 +1,10 @@
 """Running a command-line tool as a user would: a subprocess, in a scratch folder.
 
 The ``tool`` fixture (conftest.py) runs one, :func:`run_batch` a table of bad invocations a
-few at a time. ``tool("scripts.play", "--ppm", "0")`` runs ``python -m scripts.play --ppm
+few at a time. ``tool("ubot_cli.play", "--ppm", "0")`` runs ``python -m ubot_cli.play --ppm
 0`` with the scratch folder as its working directory (so default outputs such as ``out/``
 land there) and returns a :class:`ToolRun`; :func:`assert_usage_error` checks the contract
-of ``scripts/cli.py``: exit 2, one line ``error: …`` naming what was wrong, no traceback,
+of ``ubot_cli/cli.py``: exit 2, one line ``error: …`` naming what was wrong, no traceback,
 quickly (before any work), and nothing written.
 """
 

@@ -1,4 +1,4 @@
-"""scripts/evaluate.py as a user runs it: every mistake is one line and exit 2 before any
+"""ubot_cli/evaluate.py as a user runs it: every mistake is one line and exit 2 before any
 match, nothing written; a stopped evaluation keeps the matches it finished and
 ``--resume`` plays only the rest."""
 
@@ -16,7 +16,7 @@ import pytest
 
 from tests.cli.cli_helpers import ROOT, assert_usage_error, run_batch, snapshot
 
-TOOL = "scripts.evaluate"
+TOOL = "ubot_cli.evaluate"
 QUICK = ["--policy", "baseline", "--opponent", "still", "--duration", "2", "--workers", "1",
          "--bootstrap", "100"]
 

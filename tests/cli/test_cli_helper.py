@@ -1,4 +1,4 @@
-"""scripts/cli.py itself: one-line errors, exit codes, --debug, SIGTERM, output checks."""
+"""ubot_cli/cli.py itself: one-line errors, exit codes, --debug, SIGTERM, output checks."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from scripts import cli
 from tests.cli.cli_helpers import assert_usage_error, snapshot
+from ubot_cli import cli
 
 
 def test_argument_types_name_what_was_wrong() -> None:
@@ -51,7 +51,7 @@ def test_write_atomically_leaves_the_old_file_when_it_fails(tmp_path, monkeypatc
 
 TOOL = '''
 import sys, time
-from scripts import cli
+from ubot_cli import cli
 def main(argv):
     p = cli.ArgumentParser(prog="t")
     p.add_argument("--n", type=cli.positive_int, default=1)

@@ -1,4 +1,4 @@
-"""scripts/reproduce_paper.py and scripts/calibrate_paper.py: every bad invocation is one line
+"""ubot_cli/reproduce_paper.py and ubot_cli/calibrate_paper.py: every bad invocation is one line
 naming the option, exit 2, before any protocol run or trial, and nothing is written (issue 19)."""
 
 from __future__ import annotations
@@ -9,22 +9,22 @@ from tests.cli.cli_helpers import assert_usage_error, run_batch
 
 # (tool, arguments, words the one line must hold); each is one distinct user mistake
 BAD_PAPER = [
-    ("scripts.reproduce_paper", ["--tries", "0"], ["--tries", "at least 1"]),
-    ("scripts.reproduce_paper", ["--sensitivity-tries", "-1"], ["--sensitivity-tries", ">= 0"]),
-    ("scripts.reproduce_paper", ["--seed", "x"], ["--seed", "'x'"]),
-    ("scripts.reproduce_paper", ["--vision", "lab", "lab"], ["--vision", "lab", "more than once"]),
-    ("scripts.reproduce_paper", ["--vision", "xray"], ["--vision", "xray"]),
-    ("scripts.reproduce_paper", ["--out", "afile"], ["--out", "not a folder"]),
-    ("scripts.calibrate_paper", ["--trials", "0"], ["--trials", "at least 1"]),
-    ("scripts.calibrate_paper", ["--workers", "0"], ["--workers", "at least 1"]),
-    ("scripts.calibrate_paper", ["--tries", "-5"], ["--tries", "at least 1"]),
-    ("scripts.calibrate_paper", ["--seeds", "1,x"], ["--seeds", "1,x"]),
-    ("scripts.calibrate_paper", ["--seeds", "1,1"], ["--seeds", "distinct"]),
-    ("scripts.calibrate_paper", ["--check-seeds", "5-2"], ["--check-seeds", "5-2"]),
-    ("scripts.calibrate_paper", ["--check-seeds", "five"], ["--check-seeds", "five"]),
-    ("scripts.calibrate_paper", ["--storage", "nonsense"], ["--storage", "not a database URL"]),
-    ("scripts.calibrate_paper", ["--storage", "sqlite:///nodir/c.db"], ["--storage", "nodir"]),
-    ("scripts.calibrate_paper", ["--show", "--storage", "sqlite:///none.db"],
+    ("ubot_cli.reproduce_paper", ["--tries", "0"], ["--tries", "at least 1"]),
+    ("ubot_cli.reproduce_paper", ["--sensitivity-tries", "-1"], ["--sensitivity-tries", ">= 0"]),
+    ("ubot_cli.reproduce_paper", ["--seed", "x"], ["--seed", "'x'"]),
+    ("ubot_cli.reproduce_paper", ["--vision", "lab", "lab"], ["--vision", "lab", "more than once"]),
+    ("ubot_cli.reproduce_paper", ["--vision", "xray"], ["--vision", "xray"]),
+    ("ubot_cli.reproduce_paper", ["--out", "afile"], ["--out", "not a folder"]),
+    ("ubot_cli.calibrate_paper", ["--trials", "0"], ["--trials", "at least 1"]),
+    ("ubot_cli.calibrate_paper", ["--workers", "0"], ["--workers", "at least 1"]),
+    ("ubot_cli.calibrate_paper", ["--tries", "-5"], ["--tries", "at least 1"]),
+    ("ubot_cli.calibrate_paper", ["--seeds", "1,x"], ["--seeds", "1,x"]),
+    ("ubot_cli.calibrate_paper", ["--seeds", "1,1"], ["--seeds", "distinct"]),
+    ("ubot_cli.calibrate_paper", ["--check-seeds", "5-2"], ["--check-seeds", "5-2"]),
+    ("ubot_cli.calibrate_paper", ["--check-seeds", "five"], ["--check-seeds", "five"]),
+    ("ubot_cli.calibrate_paper", ["--storage", "nonsense"], ["--storage", "not a database URL"]),
+    ("ubot_cli.calibrate_paper", ["--storage", "sqlite:///nodir/c.db"], ["--storage", "nodir"]),
+    ("ubot_cli.calibrate_paper", ["--show", "--storage", "sqlite:///none.db"],
      ["--storage", "no database", "none.db"]),
 ]
 

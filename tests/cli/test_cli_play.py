@@ -1,4 +1,4 @@
-"""scripts/play.py: every bad invocation is one line naming the option, exit 2, before the
+"""ubot_cli/play.py: every bad invocation is one line naming the option, exit 2, before the
 env is built or the match runs, and nothing is written (issue 19)."""
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ def _scratch(folder) -> None:
 
 @pytest.fixture(scope="module")
 def play_runs(tmp_path_factory):
-    return run_batch("scripts.play", [["--headless", *args] for args, _ in BAD_PLAY],
+    return run_batch("ubot_cli.play", [["--headless", *args] for args, _ in BAD_PLAY],
                      tmp_path_factory.mktemp("play"), _scratch)
 
 
@@ -50,7 +50,7 @@ def test_play_refuses_a_mistake_at_once(play_runs, index) -> None:
 
 
 def test_play_no_video_skips_the_video_checks(tool, tmp_path) -> None:
-    run = tool("scripts.play", "--headless", "--blue", "still", "--yellow", "still",
+    run = tool("ubot_cli.play", "--headless", "--blue", "still", "--yellow", "still",
                "--duration", "0.2", "--no-video", "--video", "never.avi")
     assert run.returncode == 0, run.stderr
     assert not (tmp_path / "out").exists() and not (tmp_path / "never.avi").exists()

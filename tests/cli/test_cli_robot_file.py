@@ -1,4 +1,4 @@
-"""A robot file (robot.json from scripts.calibrate) is accepted by every tool and env: the
+"""A robot file (robot.json from ubot_cli.calibrate) is accepted by every tool and env: the
 2v2 env's ``robots=``, play, evaluate, reproduce_paper and tune_pid (issue 18, part 4)."""
 
 from __future__ import annotations
@@ -48,8 +48,8 @@ def test_a_bad_robot_file_in_the_env_names_the_file(tmp_path) -> None:
         UbotSoccer2v2(robots=[bad] * 3)
 
 
-@pytest.mark.parametrize("tool", ["scripts.play", "scripts.evaluate", "scripts.reproduce_paper",
-                                  "scripts.tune_pid"])
+@pytest.mark.parametrize("tool", ["ubot_cli.play", "ubot_cli.evaluate", "ubot_cli.reproduce_paper",
+                                  "ubot_cli.tune_pid"])
 def test_every_tool_refuses_a_bad_robot_file_at_once(tool, tmp_path) -> None:
     from tests.cli.cli_helpers import run_tool
 
@@ -62,10 +62,10 @@ def test_every_tool_refuses_a_bad_robot_file_at_once(tool, tmp_path) -> None:
 
 
 def test_play_and_evaluate_play_the_robot_of_the_file(tool, robot_json, tmp_path) -> None:
-    play = tool("scripts.play", "--robot", str(robot_json), "--blue", "baseline", "--yellow",
+    play = tool("ubot_cli.play", "--robot", str(robot_json), "--blue", "baseline", "--yellow",
                 "still", "--duration", "2", "--headless", "--no-video")
     assert play.returncode == 0, play.stderr
-    run = tool("scripts.evaluate", "--robot", str(robot_json), "--policy", "baseline",
+    run = tool("ubot_cli.evaluate", "--robot", str(robot_json), "--policy", "baseline",
                "--opponent", "still", "--matches", "2", "--duration", "2", "--no-gif",
                "--workers", "1", "--out", "ev")
     assert run.returncode == 0, run.stderr
@@ -92,7 +92,7 @@ def test_a_tuning_study_is_for_one_robot(robot_json, tmp_path) -> None:
 
 
 def test_the_paper_protocol_runs_on_the_robot_of_the_file(tool, robot_json, tmp_path) -> None:
-    run = tool("scripts.reproduce_paper", "--robot", str(robot_json), "--tries", "2",
+    run = tool("ubot_cli.reproduce_paper", "--robot", str(robot_json), "--tries", "2",
                "--vision", "ssl", "--sensitivity-tries", "0", "--out", "paper")
     # exit 1 says rows fall outside the paper's bands: they are the paper's robot's, not this one's
     assert run.returncode in (0, 1) and "Traceback" not in run.stderr, run.stderr

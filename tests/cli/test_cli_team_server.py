@@ -1,4 +1,4 @@
-"""scripts/team_server.py and scripts/sim_field.py as a user runs them: every mistake is one
+"""ubot_cli/team_server.py and ubot_cli/sim_field.py as a user runs them: every mistake is one
 ``error:`` line naming the option, exit 2, before any match or field is made, nothing
 written (issue 19). A serial port that cannot be opened is such a mistake, with the
 operating system's message, unless --allow-missing-ports is given."""
@@ -65,7 +65,7 @@ TEAM_SERVER_MISTAKES = [
 
 @pytest.fixture(scope="module")
 def team_server_runs(tmp_path_factory):
-    return run_batch("scripts.team_server", [args for args, _ in TEAM_SERVER_MISTAKES],
+    return run_batch("ubot_cli.team_server", [args for args, _ in TEAM_SERVER_MISTAKES],
                      tmp_path_factory.mktemp("team_server"), lambda folder: None)
 
 
@@ -78,7 +78,7 @@ def test_team_server_mistakes_fail_at_once(team_server_runs, index) -> None:
 
 def test_a_port_that_does_not_open_fails_with_the_os_message(tool, tmp_path) -> None:
     before = snapshot(tmp_path)
-    run = tool("scripts.team_server", *_ports(), "--vision-address", _free_udp())
+    run = tool("ubot_cli.team_server", *_ports(), "--vision-address", _free_udp())
     assert_usage_error(run, "--port blue_0=/nonexistent/blue_0", "No such file or directory",
                        "--port blue_1=/nonexistent/blue_1", "--allow-missing-ports",
                        before=before)
@@ -86,7 +86,7 @@ def test_a_port_that_does_not_open_fails_with_the_os_message(tool, tmp_path) -> 
 
 def test_a_port_that_is_not_a_serial_port_fails_with_the_os_message(tool, tmp_path) -> None:
     before = snapshot(tmp_path)
-    run = tool("scripts.team_server", *_ports("/dev/null", "/dev/null"), "--vision-address",
+    run = tool("ubot_cli.team_server", *_ports("/dev/null", "/dev/null"), "--vision-address",
                _free_udp())
     assert_usage_error(run, "--port blue_0=/dev/null", "Inappropriate ioctl", before=before)
 
@@ -94,13 +94,13 @@ def test_a_port_that_is_not_a_serial_port_fails_with_the_os_message(tool, tmp_pa
 def test_a_vision_address_that_cannot_be_bound_fails_with_the_os_message(tool,
                                                                          tmp_path) -> None:
     before = snapshot(tmp_path)
-    run = tool("scripts.team_server", *FIELD, "--vision-address", f"{NOT_HERE}:10006")
+    run = tool("ubot_cli.team_server", *FIELD, "--vision-address", f"{NOT_HERE}:10006")
     assert_usage_error(run, "--vision-address", NOT_HERE, "Cannot assign requested address",
                        before=before)
 
 
 def test_debug_shows_the_traceback_of_a_mistake(tool) -> None:
-    run = tool("scripts.team_server", *_ports(), "--vision-address", _free_udp(), "--debug")
+    run = tool("ubot_cli.team_server", *_ports(), "--vision-address", _free_udp(), "--debug")
     assert run.returncode == 2 and "Traceback" in run.stderr
     assert run.stderr_lines[-1].startswith("error: --port blue_0=")
 
@@ -108,7 +108,7 @@ def test_debug_shows_the_traceback_of_a_mistake(tool) -> None:
 @pytest.mark.timeout(60)
 def test_missing_ports_allowed_play_on_with_a_warning(tool, tmp_path) -> None:
     before = snapshot(tmp_path)
-    run = tool("scripts.team_server", *_ports(), "--vision-address", _free_udp(),
+    run = tool("ubot_cli.team_server", *_ports(), "--vision-address", _free_udp(),
                "--allow-missing-ports", "--duration", "0.2", "--json")
     assert run.returncode == 0, run.stderr
     warnings = [line for line in run.stderr_lines if line.startswith("warning: ")]
@@ -152,5 +152,5 @@ def test_sim_field_mistakes_fail_at_once(tool, tmp_path, case) -> None:
     assert len(mistakes) == SIM_FIELD_CASES
     args, words = mistakes[case]
     before = snapshot(tmp_path)
-    assert_usage_error(tool("scripts.sim_field", *args), *words, before=before)
+    assert_usage_error(tool("ubot_cli.sim_field", *args), *words, before=before)
     assert not (tmp_path / "ports").exists()

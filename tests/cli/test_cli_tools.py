@@ -6,32 +6,32 @@ from __future__ import annotations
 
 import pytest
 
-from scripts import fault_table
 from tests.cli.cli_helpers import assert_usage_error, run_batch
+from ubot_cli import fault_table
 
 # (tool, arguments, words the one line must hold); each is one distinct user mistake
 BAD_TOOLS = [
-    ("scripts.bench", ["--seconds", "0"], ["--seconds", "> 0"]),
-    ("scripts.bench", ["--seconds", "0.5"], ["--seconds", "at least 1"]),
-    ("scripts.bench", ["--repeats", "0"], ["--repeats", "at least 1"]),
-    ("scripts.bench", ["--json", "figures.txt"], ["--json", ".json"]),
-    ("scripts.bench", ["--profile", "afile/p.html"], ["--profile", "not a folder"]),
-    ("scripts.bench_physics", ["--ticks", "0"], ["--ticks", "at least 1"]),
-    ("scripts.bench_arena", ["--json", "afile/a.json"], ["--json", "not a folder"]),
-    ("scripts.bench_env", ["--vision", "xray"], ["--vision", "xray"]),
-    ("scripts.bench_env", ["--seconds", "0.1"], ["--seconds", "at least 1"]),
-    ("scripts.bench_firmware", ["--periods", "0"], ["--periods", "at least 1"]),
-    ("scripts.soak", ["--ticks", "0"], ["--ticks", "at least 1"]),
-    ("scripts.soak", ["--duration", "0.01"], ["--duration", "20 ms ticks"]),
-    ("scripts.soak", ["--blue", "nosuch"], ["--blue", "nosuch"]),
-    ("scripts.soak", ["--tolerance-mm", "-1"], ["--tolerance-mm", ">= 0"]),
-    ("scripts.soak", ["--json", "afile"], ["--json", ".json"]),
-    ("scripts.fault_table", ["--tries", "0"], ["--tries", "at least 1"]),
-    ("scripts.fault_table", ["--vision", "xray"], ["--vision", "xray"]),
-    ("scripts.demo_physics", ["--fps", "0"], ["--fps", "1..50"]),
-    ("scripts.demo_physics", ["--out", "demo.png"], ["--out", ".gif"]),
-    ("scripts.demo_physics", ["--seconds", "1000"], ["--seconds", "at most"]),
-    ("scripts.build_native", ["--status", "--if-stale"], ["--if-stale", "--status"]),
+    ("ubot_cli.bench", ["--seconds", "0"], ["--seconds", "> 0"]),
+    ("ubot_cli.bench", ["--seconds", "0.5"], ["--seconds", "at least 1"]),
+    ("ubot_cli.bench", ["--repeats", "0"], ["--repeats", "at least 1"]),
+    ("ubot_cli.bench", ["--json", "figures.txt"], ["--json", ".json"]),
+    ("ubot_cli.bench", ["--profile", "afile/p.html"], ["--profile", "not a folder"]),
+    ("ubot_cli.bench_physics", ["--ticks", "0"], ["--ticks", "at least 1"]),
+    ("ubot_cli.bench_arena", ["--json", "afile/a.json"], ["--json", "not a folder"]),
+    ("ubot_cli.bench_env", ["--vision", "xray"], ["--vision", "xray"]),
+    ("ubot_cli.bench_env", ["--seconds", "0.1"], ["--seconds", "at least 1"]),
+    ("ubot_cli.bench_firmware", ["--periods", "0"], ["--periods", "at least 1"]),
+    ("ubot_cli.soak", ["--ticks", "0"], ["--ticks", "at least 1"]),
+    ("ubot_cli.soak", ["--duration", "0.01"], ["--duration", "20 ms ticks"]),
+    ("ubot_cli.soak", ["--blue", "nosuch"], ["--blue", "nosuch"]),
+    ("ubot_cli.soak", ["--tolerance-mm", "-1"], ["--tolerance-mm", ">= 0"]),
+    ("ubot_cli.soak", ["--json", "afile"], ["--json", ".json"]),
+    ("ubot_cli.fault_table", ["--tries", "0"], ["--tries", "at least 1"]),
+    ("ubot_cli.fault_table", ["--vision", "xray"], ["--vision", "xray"]),
+    ("ubot_cli.demo_physics", ["--fps", "0"], ["--fps", "1..50"]),
+    ("ubot_cli.demo_physics", ["--out", "demo.png"], ["--out", ".gif"]),
+    ("ubot_cli.demo_physics", ["--seconds", "1000"], ["--seconds", "at most"]),
+    ("ubot_cli.build_native", ["--status", "--if-stale"], ["--if-stale", "--status"]),
 ]
 
 

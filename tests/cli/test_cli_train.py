@@ -1,4 +1,4 @@
-"""scripts/train_strategy.py as a user runs it: every mistake is one line and exit 2 before
+"""ubot_cli/train_strategy.py as a user runs it: every mistake is one line and exit 2 before
 anything is written or trained; Ctrl-C (SIGINT) and SIGTERM leave a checkpoint that
 ``--resume`` goes on from, with the run's own config."""
 
@@ -17,7 +17,7 @@ import pytest
 from agents.training import TrainConfig
 from tests.cli.cli_helpers import ROOT, assert_usage_error, run_batch, snapshot
 
-TOOL = "scripts.train_strategy"
+TOOL = "ubot_cli.train_strategy"
 TINY = ["--n-envs", "1", "--set", "n_steps=64", "--set", "batch_size=64", "--set", "n_epochs=1",
         "--set", "match_s=2.0", "--set", "net_arch=[8]", "--eval-every", "0",
         "--set", "checkpoint_every=0", "--opponent", "still", "--no-progress"]

@@ -1,4 +1,4 @@
-"""scripts/tune_pid.py: every bad invocation is one line naming the option, exit 2, before any
+"""ubot_cli/tune_pid.py: every bad invocation is one line naming the option, exit 2, before any
 trial (or, on a robot, before its port is opened), and nothing is written (issue 19)."""
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ def _scratch(folder) -> None:
 
 @pytest.fixture(scope="module")
 def tune_runs(tmp_path_factory):
-    return run_batch("scripts.tune_pid", [args for args, _ in BAD_TUNE],
+    return run_batch("ubot_cli.tune_pid", [args for args, _ in BAD_TUNE],
                      tmp_path_factory.mktemp("tune"), _scratch)
 
 
@@ -58,5 +58,5 @@ def test_tune_pid_refuses_to_join_a_study_that_searches_something_else(tool, tmp
     study.set_user_attr("setup", SearchSetup("wheel", "lab", (0, 1, 2), False, True).to_attrs())
     del study
     before = snapshot(tmp_path)
-    run = tool("scripts.tune_pid", "--storage", url, "--study", "shared", "--mode", "position")
+    run = tool("ubot_cli.tune_pid", "--storage", url, "--study", "shared", "--mode", "position")
     assert_usage_error(run, "--study", "'shared'", before=before)

@@ -216,7 +216,7 @@ def test_tuned_gains_beat_the_default_and_meet_the_paper():
 
 @pytest.mark.slow
 def test_the_script_searches_resumes_and_reports(tmp_path):
-    from scripts.tune_pid import main
+    from ubot_cli.tune_pid import main
 
     args = ["--mode", "wheel", "--trials", "6", "--seeds", "1", "--workers", "1",
             "--report-tries", "2", "--out", str(tmp_path)]

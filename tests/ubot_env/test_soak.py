@@ -1,8 +1,8 @@
-"""The soak, short: random and baseline play checked every tick and step (``scripts.soak``)."""
+"""The soak, short: random and baseline play checked every tick and step (``ubot_cli.soak``)."""
 
 import pytest
 
-from scripts.soak import soak
+from ubot_cli.soak import soak
 
 
 @pytest.mark.slow

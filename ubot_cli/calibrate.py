@@ -1,9 +1,9 @@
 """Calibrate a U-bot: identify its plant from its own link, write its robot file.
 
-    python -m scripts.calibrate --sim --log-out run.csv --robot-out robot.json --plots out/cal
-    python -m scripts.calibrate --sim-random 7 --robot-out robot.json   # a hidden robot
-    python -m scripts.calibrate --refit run.csv --robot-out robot.json  # no driving
-    python -m scripts.calibrate --port /dev/rfcomm0 --vision-address 224.5.23.2:10006 \\
+    python -m ubot_cli.calibrate --sim --log-out run.csv --robot-out robot.json --plots out/cal
+    python -m ubot_cli.calibrate --sim-random 7 --robot-out robot.json   # a hidden robot
+    python -m ubot_cli.calibrate --refit run.csv --robot-out robot.json  # no driving
+    python -m ubot_cli.calibrate --port /dev/rfcomm0 --vision-address 224.5.23.2:10006 \\
         --log-out run.csv --robot-out robot.json
 
 The experiment (``ubot_env.sysid.experiment``: spins on the spot, straight moves out and
@@ -21,7 +21,7 @@ import math
 import sys
 from pathlib import Path
 
-from scripts import cli
+from ubot_cli import cli
 from ubot_env.params import RobotParams
 from ubot_env.sysid import experiment, fit, log, robot_file
 from ubot_env.sysid.experiment import CALIBRATION_PLAN, QUICK_PLAN
@@ -34,7 +34,7 @@ def _say(text: str) -> None:
 
 
 def _field_runner(args):
-    """A runner on a real robot (or scripts.sim_field) through its serial port and SSL-Vision;
+    """A runner on a real robot (or ubot_cli.sim_field) through its serial port and SSL-Vision;
     returns (runner, the things to close)."""
     from fieldlink.clock import ScaledClock
     from fieldlink.field_robot import FieldRobot
@@ -76,7 +76,7 @@ def _summary(result: fit.FitResult, truth: dict[str, float] | None) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = cli.ArgumentParser(prog="python -m scripts.calibrate",
+    parser = cli.ArgumentParser(prog="python -m ubot_cli.calibrate",
                                 description="Identify a U-bot's plant and write robot.json.")
     robot = parser.add_mutually_exclusive_group()
     robot.add_argument("--sim", action="store_true", help="the default simulated robot "
@@ -97,7 +97,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--log-out", type=Path, help="the run's raw log (.csv), new file")
     parser.add_argument("--robot-out", type=Path, help="the calibrated robot file (.json)")
     parser.add_argument("--plots", type=Path, metavar="DIR", help="data vs fitted model")
-    field = parser.add_argument_group("a real robot (or scripts.sim_field)")
+    field = parser.add_argument_group("a real robot (or ubot_cli.sim_field)")
     field.add_argument("--baud", type=cli.positive_int, default=115200)
     field.add_argument("--vision-address", default="224.5.23.2:10006")
     field.add_argument("--interface", default="127.0.0.1")

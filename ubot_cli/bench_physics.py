@@ -5,7 +5,7 @@ Prints, from one run, microseconds per 20 ms tick and the real-time factor of
 kernel, bulk force writes and reads, pymunk), and their ratio. The goal for
 the plant is at least 300× real time on one core.
 
-    python -m scripts.bench_physics [--ticks 5000] [--repeats 5] [--json out/bench.json]
+    python -m ubot_cli.bench_physics [--ticks 5000] [--repeats 5] [--json out/bench.json]
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ import math
 import time
 from pathlib import Path
 
-from scripts import cli
-from scripts.bench_table import (
+from ubot_cli import cli
+from ubot_cli.bench_table import (
     TIMING_COLUMNS,
     add_ratios,
     best_us_per_tick,

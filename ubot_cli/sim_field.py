@@ -1,9 +1,9 @@
 """Simulated U-bots behind pseudo-terminals and an SSL-Vision feed: a field for
-`scripts.team_server --mode field`, and a match SSL tools can watch.
+`ubot_cli.team_server --mode field`, and a match SSL tools can watch.
 
-    python -m scripts.sim_field                       # ports in /tmp/ubot, blue's robots
-    python -m scripts.sim_field --robots all --speed 2 --vision lab
-    python -m scripts.sim_field --address 224.5.23.2:10020 --duration 60
+    python -m ubot_cli.sim_field                       # ports in /tmp/ubot, blue's robots
+    python -m ubot_cli.sim_field --robots all --speed 2 --vision lab
+    python -m ubot_cli.sim_field --address 224.5.23.2:10020 --duration 60
 
 Each robot with a port runs its firmware behind a simulated Bluetooth link ending in a
 terminal, ``DIR/<agent>`` (a symlink, as ``/dev/rfcomm0`` names a Bluetooth port); robots
@@ -22,7 +22,7 @@ from fieldlink.clock import ScaledClock
 from fieldlink.sim_field import FIELD_WATCHDOG_MS, SimulatedField, field_firmware
 from fieldlink.ssl_vision import VisionIds
 from fieldlink.vision_udp import VisionAddress
-from scripts import cli
+from ubot_cli import cli
 from ubot_env.match import MatchRules
 from ubot_env.soccer import AGENTS
 from ubot_env.vision import VISION_PROFILES

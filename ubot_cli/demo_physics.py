@@ -4,7 +4,7 @@ Open loop means motor duties straight from the paper's Eq. 2 with a
 feed-forward gain, no firmware: it shows the plant (omni wheels, dribbler,
 kicker, ball, walls, goals) on its own.
 
-    python -m scripts.demo_physics [--seconds 4] [--out out/demo_physics.gif]
+    python -m ubot_cli.demo_physics [--seconds 4] [--out out/demo_physics.gif]
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 from controllers.kinematics import wheel_speeds
-from scripts import cli
+from ubot_cli import cli
 from ubot_env.field import goal_scored
 from ubot_env.render import FieldRenderer
 from ubot_env.video import GIF_MAX_FPS, write_video

@@ -1,6 +1,6 @@
 """Benchmark the identification over hidden robots: does it find what they are?
 
-    python -m scripts.bench_sysid [--robots 10] [--out out/sysid] [--jobs 2]
+    python -m ubot_cli.bench_sysid [--robots 10] [--out out/sysid] [--jobs 2]
 
 Robot ``i`` is ``calibrate --sim-random i``: a U-bot drawn from the manufacturing
 tolerances with seed i, its plant hidden from the fit. For each: the calibration
@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from scripts import cli
+from ubot_cli import cli
 from ubot_env.params import RobotParams
 from ubot_env.sysid import drive_model as dm
 from ubot_env.sysid import experiment, fit, robot_file, validation
@@ -174,7 +174,7 @@ def _plots(robots: list[dict], out: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = cli.ArgumentParser(prog="python -m scripts.bench_sysid", description=__doc__)
+    parser = cli.ArgumentParser(prog="python -m ubot_cli.bench_sysid", description=__doc__)
     parser.add_argument("--robots", type=cli.positive_int, default=10)
     parser.add_argument("--vision", choices=("lab", "ssl"), default="ssl")
     parser.add_argument("--jobs", type=cli.positive_int, default=1)

@@ -4,7 +4,7 @@ A stand-in HAL turns duties into encoder counts and plays a team server sending 
 command packet (target and a fresh vision frame) every period. The harness's own cost,
 timed with a no-op in the firmware's place, is subtracted.
 
-    python -m scripts.bench_firmware [--periods 50000] [--repeats 5]
+    python -m ubot_cli.bench_firmware [--periods 50000] [--repeats 5]
 """
 
 import math
@@ -15,7 +15,7 @@ from controllers.config import FirmwareConfig
 from controllers.firmware import Firmware
 from controllers.packets import VALID_BALL, VALID_TARGET, VALID_VISION, CommandPacket
 from controllers.packets import encode_command as encode
-from scripts import cli
+from ubot_cli import cli
 
 
 class BenchHal:

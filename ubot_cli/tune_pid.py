@@ -2,10 +2,10 @@
 baselines (SIMC and Ziegler–Nichols on step-response fits), and report all of them on the
 paper's Section 4 protocol.
 
-    python -m scripts.tune_pid                      # 200 trials, 2 workers, all six loops
-    python -m scripts.tune_pid --trials 400         # resume the same study, up to 400
-    python -m scripts.tune_pid --sampler cmaes --study cma
-    python -m scripts.tune_pid --storage postgresql://u:pw@host/db --no-report   # a worker
+    python -m ubot_cli.tune_pid                      # 200 trials, 2 workers, all six loops
+    python -m ubot_cli.tune_pid --trials 400         # resume the same study, up to 400
+    python -m ubot_cli.tune_pid --sampler cmaes --study cma
+    python -m ubot_cli.tune_pid --storage postgresql://u:pw@host/db --no-report   # a worker
 
 Writes to --out (default out/tuning/): the study (study.db), the best gains as a file
 ``FirmwareConfig.from_file`` loads (--gains-out), report.md / report.json, and plots.
@@ -13,8 +13,8 @@ Writes to --out (default out/tuning/): the study (study.db), the best gains as a
 On a real robot (its serial port, SSL-Vision; docs/field.md), through the same tuning
 session over the link:
 
-    python -m scripts.tune_pid --port /dev/rfcomm0 --apply docs/tuned_gains.json
-    python -m scripts.tune_pid --port /dev/rfcomm0 --identify simc --loops w1,w2,w3
+    python -m ubot_cli.tune_pid --port /dev/rfcomm0 --apply docs/tuned_gains.json
+    python -m ubot_cli.tune_pid --port /dev/rfcomm0 --identify simc --loops w1,w2,w3
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from controllers import FirmwareConfig
 from controllers.config import LOOP_NAMES
 from controllers.pid import PidGains
-from scripts import cli
+from ubot_cli import cli
 from ubot_env import classical_tuning, tuning_search
 from ubot_env.tuning_search import SearchSetup
 from ubot_env.vision import VISION_PROFILES
@@ -43,7 +43,7 @@ def main(argv: list[str] | None = None) -> None:
     parser = cli.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--mode", choices=("wheel", "position", "all"), default="all")
     parser.add_argument("--robot", type=cli.robot_file, help="a robot file (robot.json from "
-                        "scripts.calibrate): tune for that robot, exactly as identified "
+                        "ubot_cli.calibrate): tune for that robot, exactly as identified "
                         "(default: the U-bot's design)")
     parser.add_argument("--vision", default="lab", choices=sorted(VISION_PROFILES),
                         help="vision profile")
@@ -71,7 +71,7 @@ def main(argv: list[str] | None = None) -> None:
                         "scored again on fresh seeds; the best of them is the result")
     parser.add_argument("--validation-seeds", type=cli.positive_int, default=6)
     parser.add_argument("--no-report", action="store_true", help="search only (a worker)")
-    field = parser.add_argument_group("a real robot (or scripts.sim_field) over its serial port")
+    field = parser.add_argument_group("a real robot (or ubot_cli.sim_field) over its serial port")
     field.add_argument("--port", help="the robot's serial port: tune it, not the simulator")
     field.add_argument("--baud", type=cli.positive_int, default=115200)
     field.add_argument("--apply", type=Path, help="send these gains (a FirmwareConfig file) "

@@ -1,8 +1,8 @@
 """Search the unknowns of the U-bot's defaults against the paper's Section 4 bands (Optuna).
 
-    python -m scripts.calibrate_paper --trials 200 --storage sqlite:///out/calibration.db
-    python -m scripts.calibrate_paper --show          # the best so far
-    python -m scripts.calibrate_paper --check-seeds 0-9   # the defaults on other seeds
+    python -m ubot_cli.calibrate_paper --trials 200 --storage sqlite:///out/calibration.db
+    python -m ubot_cli.calibrate_paper --show          # the best so far
+    python -m ubot_cli.calibrate_paper --check-seeds 0-9   # the defaults on other seeds
 
 The knobs and the objective are in ``ubot_env.paper_calibration``; the study is stored so
 it resumes, and several processes may share it (``--workers``). The result is written into
@@ -15,7 +15,7 @@ import json
 import multiprocessing
 from pathlib import Path
 
-from scripts import cli
+from ubot_cli import cli
 from ubot_env.paper_calibration import KNOBS, default_values, evaluate
 
 DEFAULT_STORAGE = "sqlite:///out/calibration.db"

@@ -1,6 +1,6 @@
 """Soak the 2v2 env: many ticks of back-to-back matches, every tick and step checked.
 
-    python -m scripts.soak --blue random --yellow random --ticks 1000000 --json out/soak.json
+    python -m ubot_cli.soak --blue random --yellow random --ticks 1000000 --json out/soak.json
 
 Checked at every 20 ms tick (``UbotSoccer2v2.tick_listeners``, before the referee can put
 a ball back): every robot body and the ball inside the walls; the ball never inside a
@@ -27,7 +27,7 @@ import numpy as np
 
 from agents.registry import TEAM_NAMES, make_team
 from agents.team import TeamSpec
-from scripts import cli
+from ubot_cli import cli
 from ubot_env.config import ParameterError
 from ubot_env.match import TEAMS, MatchRules
 from ubot_env.params import WorldParams

@@ -1,10 +1,10 @@
 """Train a team strategy with stable-baselines3 against the baseline (or a curriculum, a league).
 
-    python -m scripts.train_strategy --config configs/residual_ppo.toml --out out/train/run
-    python -m scripts.train_strategy --total-steps 20000 --n-envs 2 --out out/train/smoke
-    python -m scripts.train_strategy --resume out/train/run                 # where it stopped
-    python -m scripts.train_strategy --resume out/train/run --total-steps 4000000
-    python -m scripts.train_strategy --set league_every=500000 --set opponent=baseline
+    python -m ubot_cli.train_strategy --config configs/residual_ppo.toml --out out/train/run
+    python -m ubot_cli.train_strategy --total-steps 20000 --n-envs 2 --out out/train/smoke
+    python -m ubot_cli.train_strategy --resume out/train/run                 # where it stopped
+    python -m ubot_cli.train_strategy --resume out/train/run --total-steps 4000000
+    python -m ubot_cli.train_strategy --set league_every=500000 --set opponent=baseline
 
 Everything a run does is in ``agents.training.TrainConfig``: a TOML file
 (``--config``), then the flags, then ``--set key=value`` (TOML values) on top;
@@ -19,7 +19,7 @@ a new or empty ``--out`` (``--overwrite`` replaces another run's outputs).
 run's own config.json, in its folder: only the flags given now change it, and
 config.json and run.json record them. Ctrl-C or SIGTERM saves a checkpoint and
 says how to go on. A policy file plays anywhere a team is named:
-``python -m scripts.evaluate --policy OUT/final.zip``.
+``python -m ubot_cli.evaluate --policy OUT/final.zip``.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ from agents.training import (
     resumed_config,
     train,
 )
-from scripts import cli
+from ubot_cli import cli
 from ubot_env.config import ParameterError
 
 DEFAULT_OUT = Path("out/train/run")

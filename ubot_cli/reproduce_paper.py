@@ -6,7 +6,7 @@ suffers from latency the vision stamps do not see; writes them as JSON, and save
 the three vision columns side by side, each column's paths, wheel-speed and position step
 responses taken over the online tuning protocol, and the delayed-vision fusion at work.
 
-    python -m scripts.reproduce_paper [--tries 20] [--seed 1] [--out out/paper]
+    python -m ubot_cli.reproduce_paper [--tries 20] [--seed 1] [--out out/paper]
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import time
 from dataclasses import asdict
 from pathlib import Path
 
-from scripts import cli
+from ubot_cli import cli
 from ubot_env.section4 import (
     VISION_COLUMNS,
     age_sensitivity,
@@ -39,7 +39,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sensitivity-tries", type=cli.non_negative_int, default=10,
                         help="tries per move for the unseen-latency rows (0: skip them)")
     parser.add_argument("--robot", type=cli.robot_file, help="a robot file (robot.json from "
-                        "scripts.calibrate): run the protocol on that robot, exactly as "
+                        "ubot_cli.calibrate): run the protocol on that robot, exactly as "
                         "identified, every try (default: fresh robots built to the design)")
     parser.add_argument("--out", type=Path, default=Path("out/paper"))
     args = parser.parse_args(argv)

@@ -1,4 +1,4 @@
-"""scripts/evaluate.py end to end on two short matches (one seed, both colours): the files it
+"""ubot_cli/evaluate.py end to end on two short matches (one seed, both colours): the files it
 writes, their consistency, the same results on one worker or two, and how it describes the
 seeds. The runner itself is tested in tests/agents/test_match_runner.py."""
 
@@ -12,7 +12,7 @@ import pytest
 
 from agents.evaluation import EvaluationSummary, MatchRecord, summarise
 from agents.match_runner import EvaluationConfig
-from scripts import evaluate
+from ubot_cli import evaluate
 
 SHORT = ["--policy", "baseline", "--opponent", "still", "--matches", "2", "--duration", "3",
          "--seed", "5", "--bootstrap", "1000"]

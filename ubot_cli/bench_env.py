@@ -6,7 +6,7 @@ links, vision, referee, observations, rewards) with baseline, random and
 still teams, beside bare ``Space.step`` and the plant measured in the same run.
 The goal for now: the env with baseline actions at least 50× real time.
 
-    python -m scripts.bench_env [--seconds 60] [--repeats 3] [--json out/bench_env.json]
+    python -m ubot_cli.bench_env [--seconds 60] [--repeats 3] [--json out/bench_env.json]
 """
 
 from __future__ import annotations
@@ -16,9 +16,9 @@ from pathlib import Path
 
 from agents.registry import make_team
 from agents.team import play_match
-from scripts import cli
-from scripts.bench_physics import _duty_table, bench_bare, bench_plant
-from scripts.bench_table import (
+from ubot_cli import cli
+from ubot_cli.bench_physics import _duty_table, bench_bare, bench_plant
+from ubot_cli.bench_table import (
     TIMING_COLUMNS,
     add_ratios,
     best_us_per_tick,

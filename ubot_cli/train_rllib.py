@@ -1,9 +1,9 @@
 """Train a team strategy with Ray RLlib's PPO, on this machine or spread over a Ray cluster.
 
-    python -m scripts.train_rllib --iterations 50 --num-env-runners 2 --out out/rllib/run
-    python -m scripts.train_rllib --mode selfplay --iterations 200 --out out/rllib/selfplay
-    python -m scripts.train_rllib --address HEAD:6379 --num-env-runners 30 --total-steps 20000000
-    python -m scripts.train_rllib --num-env-runners 2 --measure-sampling 2000   # rate only
+    python -m ubot_cli.train_rllib --iterations 50 --num-env-runners 2 --out out/rllib/run
+    python -m ubot_cli.train_rllib --mode selfplay --iterations 200 --out out/rllib/selfplay
+    python -m ubot_cli.train_rllib --address HEAD:6379 --num-env-runners 30 --total-steps 20000000
+    python -m ubot_cli.train_rllib --num-env-runners 2 --measure-sampling 2000   # rate only
 
 Without ``--address`` a local Ray instance is started (``--num-cpus`` logical
 CPUs, default this machine's); with it the run joins a running cluster
@@ -18,9 +18,9 @@ mode ``selfplay`` has all four robots learn one shared policy.
 Written to ``--out``: ``config.json``, ``progress.jsonl`` (one line per
 iteration), ``checkpoints/iter_NNNNN/`` every ``--checkpoint-every``
 iterations, ``final/`` and ``summary.json``; then the same evaluation as
-``scripts/evaluate.py`` against the baseline (``eval/``: the markdown table,
+``ubot_cli/evaluate.py`` against the baseline (``eval/``: the markdown table,
 the JSON). A checkpoint folder plays anywhere a team is named:
-``python -m scripts.evaluate --policy OUT/final``, ``python -m scripts.play
+``python -m ubot_cli.evaluate --policy OUT/final``, ``python -m ubot_cli.play
 --blue OUT/final``.
 """
 
@@ -39,8 +39,8 @@ from agents.rllib_training import (
     measure_sampling,
     train,
 )
-from scripts import cli
-from scripts import evaluate as evaluate_script
+from ubot_cli import cli
+from ubot_cli import evaluate as evaluate_script
 from ubot_env.vision import VISION_PROFILES
 
 

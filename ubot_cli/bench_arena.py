@@ -4,10 +4,10 @@ Times ``Arena(robots=4, vision="lab")`` with all four team-server clients busy: 
 gets a new target every 100 ms (robots driving round circles through the centre spot),
 dribblers on, and a kick-on-ball armed now and then. Prints, from one run, microseconds
 per 20 ms tick and the real-time factor of the arena, of the plant alone
-(``scripts.bench_physics``: wheel kernel, bulk I/O, pymunk) and of bare ``Space.step``,
+(``ubot_cli.bench_physics``: wheel kernel, bulk I/O, pymunk) and of bare ``Space.step``,
 and the arena's ratio to both. The goal for the arena is at least 100× real time on one core.
 
-    python -m scripts.bench_arena [--ticks 2500] [--repeats 5] [--json out/bench_arena.json]
+    python -m ubot_cli.bench_arena [--ticks 2500] [--repeats 5] [--json out/bench_arena.json]
 """
 
 from __future__ import annotations
@@ -16,9 +16,9 @@ import math
 import time
 from pathlib import Path
 
-from scripts import cli
-from scripts.bench_physics import KICKOFF, _duty_table, bench_bare, bench_plant
-from scripts.bench_table import (
+from ubot_cli import cli
+from ubot_cli.bench_physics import KICKOFF, _duty_table, bench_bare, bench_plant
+from ubot_cli.bench_table import (
     TIMING_COLUMNS,
     add_ratios,
     best_us_per_tick,

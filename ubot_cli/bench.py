@@ -1,7 +1,7 @@
 """One benchmark of the whole stack, bare physics to PPO training, in one run; table and JSON.
 
-    python -m scripts.bench                      # 30 s of match per row, best of 3
-    python -m scripts.bench --seconds 10 --repeats 1 --json out/bench.json
+    python -m ubot_cli.bench                      # 30 s of match per row, best of 3
+    python -m ubot_cli.bench --seconds 10 --repeats 1 --json out/bench.json
 
 On one core, each as µs per 20 ms tick, real-time factor and ratio to bare
 pymunk stepping the same bodies:
@@ -37,11 +37,11 @@ from pathlib import Path
 import numpy as np
 
 import ubot_compiled as compiled
-from scripts import cli
-from scripts.bench_arena import bench_arena, target_table
-from scripts.bench_env import bench_env
-from scripts.bench_physics import _duty_table, bench_bare, bench_plant
-from scripts.bench_table import (
+from ubot_cli import cli
+from ubot_cli.bench_arena import bench_arena, target_table
+from ubot_cli.bench_env import bench_env
+from ubot_cli.bench_physics import _duty_table, bench_bare, bench_plant
+from ubot_cli.bench_table import (
     TIMING_COLUMNS,
     add_ratios,
     best_us_per_tick,
@@ -121,7 +121,7 @@ def bench_ppo_both_cores(opponent: str, rollouts: int, n_envs: int = 4) -> dict:
 
 def plain_python_row(seconds: float, repeats: int) -> dict:
     """The env row with baseline actions in a subprocess that ignores the compiled build."""
-    code = ("import json; from scripts.bench import env_row; "
+    code = ("import json; from ubot_cli.bench import env_row; "
             f"print(json.dumps(env_row('baseline', 'baseline', {seconds!r}, {repeats!r})))")
     env = {**os.environ, compiled.PURE_ENV: "1"}
     run = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,

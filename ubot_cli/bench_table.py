@@ -1,4 +1,4 @@
-"""What the benchmark scripts share: best-of timing, ratios, the printed table, JSON."""
+"""What the benchmark tools share: best-of timing, ratios, the printed table, JSON."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import json
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from scripts import cli
+from ubot_cli import cli
 
 
 def best_us_per_tick(run: Callable[[], float], ticks: int, repeats: int) -> float:

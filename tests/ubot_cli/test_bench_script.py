@@ -1,11 +1,11 @@
-"""scripts/bench.py, the one benchmark of the stack: it runs end to end on tiny sizes."""
+"""ubot_cli/bench.py, the one benchmark of the stack: it runs end to end on tiny sizes."""
 
 import json
 
 import pytest
 
 import ubot_compiled as compiled
-from scripts import bench
+from ubot_cli import bench
 
 
 @pytest.mark.slow

@@ -1,7 +1,7 @@
 """Run the paper's Section 4 moves under each link and vision fault (issue 9) and write the
 table into docs/reliability.md (between its markers) or print it.
 
-    python -m scripts.fault_table [--tries 20] [--seed 0] [--vision ssl] [--write]
+    python -m ubot_cli.fault_table [--tries 20] [--seed 0] [--vision ssl] [--write]
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import re
 import time
 from pathlib import Path
 
-from scripts import cli
+from ubot_cli import cli
 from ubot_env.faults import fault_catalogue, markdown_table, run_fault
 from ubot_env.vision import VISION_PROFILES
 

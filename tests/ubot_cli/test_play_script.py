@@ -1,8 +1,8 @@
-"""scripts/play.py, the main job, end to end on a short match."""
+"""ubot_cli/play.py, the main job, end to end on a short match."""
 
 import imageio.v3 as iio
 
-from scripts import play
+from ubot_cli import play
 
 
 def test_play_writes_a_video_and_returns_the_final_score(tmp_path) -> None:

@@ -1,8 +1,8 @@
 """Play a 2v2 U-bot match between two team policies; live score, a video at the end.
 
-    python -m scripts.play                              # trained vs baseline, 120 s, seed 0
-    python -m scripts.play --yellow still --seed 3 --vision lab --duration 60
-    python -m scripts.play --headless --video out/match.gif
+    python -m ubot_cli.play                              # trained vs baseline, 120 s, seed 0
+    python -m ubot_cli.play --yellow still --seed 3 --vision lab --duration 60
+    python -m ubot_cli.play --headless --video out/match.gif
 
 Every robot runs its own firmware behind its own Bluetooth link, and the team
 policies see only delayed vision and status packets. The match is shown in a
@@ -23,7 +23,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from agents.registry import TEAM_NAMES, make_team
 from agents.team import TeamPolicy, play_match
-from scripts import cli
+from ubot_cli import cli
 from ubot_env.config import ParameterError
 from ubot_env.match import MatchRules
 from ubot_env.params import WorldParams

@@ -129,7 +129,7 @@ def parsed(parser: argparse.ArgumentParser, option: str, text: object,
 
 
 def robot_file(text: str) -> str:
-    """A robot file (``robot.json``, as ``scripts.calibrate`` writes it) that reads as a
+    """A robot file (``robot.json``, as ``ubot_cli.calibrate`` writes it) that reads as a
     robot: its path, checked now (every error names the file and what is wrong)."""
     from ubot_env.sysid.robot_file import RobotFileError, read_robot_file
 
@@ -140,7 +140,7 @@ def robot_file(text: str) -> str:
     return text
 
 
-ROBOT_HELP = ("a robot file (robot.json from scripts.calibrate): every robot is that robot, "
+ROBOT_HELP = ("a robot file (robot.json from ubot_cli.calibrate): every robot is that robot, "
               "exactly as identified (default: the U-bot's design, each robot drawn within "
               "its manufacturing tolerances)")
 

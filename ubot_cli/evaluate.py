@@ -1,8 +1,8 @@
 """Evaluate a team policy against another over N seeded matches; JSON, a markdown table, a GIF.
 
-    python -m scripts.evaluate --policy baseline --opponent still --matches 20 --duration 60
-    python -m scripts.evaluate --policy agents/policies/ppo_mlp.zip      # vs baseline, 200 × 120 s
-    python -m scripts.evaluate --policy random --opponent still --no-gif --workers 1
+    python -m ubot_cli.evaluate --policy baseline --opponent still --matches 20 --duration 60
+    python -m ubot_cli.evaluate --policy agents/policies/ppo_mlp.zip      # vs baseline, 200 × 120 s
+    python -m ubot_cli.evaluate --policy random --opponent still --no-gif --workers 1
 
 A policy is anything ``agents.registry.make_team`` accepts (``baseline``, ``still``,
 ``random``, a trained policy's file). The matches come in pairs: matches
@@ -45,7 +45,7 @@ from rich.progress import (
 from agents.evaluation import MatchRecord, Tally, markdown_table, summarise
 from agents.match_runner import EvaluationConfig, GifRequest, evaluate, match_env_settings
 from agents.registry import make_team
-from scripts import cli
+from ubot_cli import cli
 from ubot_env.vision import VISION_PROFILES
 
 GIF_NAME = "first_match.gif"
@@ -175,7 +175,7 @@ def _previous_matches(parser: cli.ArgumentParser, args: argparse.Namespace,
 
 def _resume_command(argv: list[str]) -> str:
     kept = [a for a in argv if a not in ("--resume", "--overwrite")]
-    return shlex.join(["python", "-m", "scripts.evaluate", *kept, "--resume"])
+    return shlex.join(["python", "-m", "ubot_cli.evaluate", *kept, "--resume"])
 
 
 def main(argv: list[str] | None = None) -> dict:

@@ -1,4 +1,4 @@
-"""scripts/tune_pid.py --port: the PID tuner on a robot behind a serial port and SSL-Vision
+"""ubot_cli/tune_pid.py --port: the PID tuner on a robot behind a serial port and SSL-Vision
 (a simulated one behind a pseudo-terminal)."""
 
 import importlib.util
@@ -13,8 +13,8 @@ for _module in ("serial", "google.protobuf", "optuna", "control"):
 
 from controllers import FirmwareConfig  # noqa: E402
 from fieldlink.sim_field import SimulatedField  # noqa: E402
-from scripts import tune_pid  # noqa: E402
 from tests.fieldlink.field_helpers import loopback_vision_address  # noqa: E402
+from ubot_cli import tune_pid  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 

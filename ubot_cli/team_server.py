@@ -1,11 +1,11 @@
 """Run a team policy as a team server: in the simulator, or on a field through serial ports
 and SSL-Vision, by the same team-server code.
 
-    python -m scripts.team_server --mode sim --policy baseline --opponent still --duration 60
-    python -m scripts.team_server --mode field --team blue --policy baseline \\
+    python -m ubot_cli.team_server --mode sim --policy baseline --opponent still --duration 60
+    python -m ubot_cli.team_server --mode field --team blue --policy baseline \\
         --port blue_0=/dev/rfcomm0 --port blue_1=/dev/rfcomm1 --duration 300
-    python -m scripts.team_server --mode field --port blue_0=/tmp/ubot/blue_0 \\
-        --port blue_1=/tmp/ubot/blue_1          # against `python -m scripts.sim_field`
+    python -m ubot_cli.team_server --mode field --port blue_0=/tmp/ubot/blue_0 \\
+        --port blue_1=/tmp/ubot/blue_1          # against `python -m ubot_cli.sim_field`
 
 ``sim`` plays a whole match in-process (``UbotSoccer2v2``: both teams, the referee).
 ``field`` drives this team's two robots: a ``RobotClient`` per serial port, the vision
@@ -14,7 +14,7 @@ policy sees the env's observations and its actions go out as the env's would. Th
 ``--policy`` is any name ``agents.registry.make_team`` knows. docs/field.md has the details.
 
 Every check (the options, the policy, the vision socket, each serial port) runs before the
-match; a mistake is one ``error:`` line and exit status 2 (``scripts/cli.py``). A port that
+match; a mistake is one ``error:`` line and exit status 2 (``ubot_cli/cli.py``). A port that
 cannot be opened is such a mistake, with the operating system's message, unless
 ``--allow-missing-ports`` lets the match go ahead while it keeps trying. However a field
 match ends (its time is up, an exception, Ctrl-C, SIGTERM), every robot is told to stop and
@@ -33,7 +33,7 @@ from contextlib import ExitStack, contextmanager
 
 from agents.registry import make_team
 from agents.team import TeamSpec, play_match
-from scripts import cli
+from ubot_cli import cli
 from ubot_env.match import TEAMS, MatchRules
 from ubot_env.vision import VISION_PROFILES
 

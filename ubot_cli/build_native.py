@@ -1,8 +1,8 @@
 """Compile the hot modules with mypyc into build/native (ubot_compiled.build does the work).
 
-    python -m scripts.build_native             # compile (about 50 s on one core)
-    python -m scripts.build_native --if-stale  # only if it is missing or out of date: `make native`
-    python -m scripts.build_native --status    # whether a run here would use it, and why
+    python -m ubot_cli.build_native             # compile (about 50 s on one core)
+    python -m ubot_cli.build_native --if-stale  # only if missing or out of date: `make native`
+    python -m ubot_cli.build_native --status    # whether a run here would use it, and why
 
 The build runs in a scratch folder and replaces build/native only when it is whole. If it
 fails (no C compiler, a mypyc error), build/native holds a manifest saying why, the
@@ -14,7 +14,7 @@ from __future__ import annotations
 import sys
 
 import ubot_compiled
-from scripts import cli
+from ubot_cli import cli
 from ubot_compiled import build
 
 

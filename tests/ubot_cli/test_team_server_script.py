@@ -1,4 +1,4 @@
-"""scripts/team_server.py and scripts/sim_field.py end to end: a short match in the simulator,
+"""ubot_cli/team_server.py and ubot_cli/sim_field.py end to end: a short match in the simulator,
 and one where the team server talks to simulated robots through pseudo-terminals and the
 SSL-Vision feed over UDP, as it would to real robots."""
 
@@ -14,8 +14,8 @@ if importlib.util.find_spec("serial") is None or importlib.util.find_spec("googl
     pytest.skip("needs the field extra (pyserial, protobuf)", allow_module_level=True)
 
 from fieldlink.sim_field import SimulatedField  # noqa: E402
-from scripts import sim_field, team_server  # noqa: E402
 from tests.fieldlink.field_helpers import loopback_vision_address  # noqa: E402
+from ubot_cli import sim_field, team_server  # noqa: E402
 from ubot_env.match import MatchRules  # noqa: E402
 
 
@@ -253,7 +253,7 @@ def test_a_killed_team_server_tells_the_robots_to_stop(tmp_path, signum, status,
     with field:
         field.start()
         server = subprocess.Popen(
-            [sys.executable, "-m", "scripts.team_server", *_field_args(ports, address, 60.0)],
+            [sys.executable, "-m", "ubot_cli.team_server", *_field_args(ports, address, 60.0)],
             cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(root)},
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
