@@ -27,147 +27,40 @@ robot-decisions/s over both cores.
 
 from __future__ import annotations
 
-import json
-import os
-import subprocess
-import sys
-import time
 from pathlib import Path
 
-import numpy as np
-
 import ubot_compiled as compiled
+from agents.benchmark import (
+    TICK_S,
+    bench_env,
+    bench_ppo,
+    bench_ppo_both_cores,
+    bench_vec_scaling,
+    env_row,
+    plain_python_row,
+)
 from ubot_cli import cli
-from ubot_cli.bench_arena import bench_arena, target_table
-from ubot_cli.bench_env import bench_env
-from ubot_cli.bench_physics import _duty_table, bench_bare, bench_plant
 from ubot_cli.bench_table import (
     TIMING_COLUMNS,
-    add_ratios,
-    best_us_per_tick,
     check_json_output,
     print_table,
     report_goal,
     write_json,
 )
+from ubot_env.benchmark import (
+    add_ratios,
+    bench_arena,
+    bench_bare,
+    bench_plant,
+    bench_reset,
+    best_us_per_tick,
+    duty_table,
+    target_table,
+)
 
-TICK_S = 0.020  # s; the firmware period (paper Sec. 3.3)
 DECISION_S = 0.100  # s; the env's default decision (5 ticks)
 GOAL_STACK_RTF = 100.0
 GOAL_PPO_DECISIONS = 3000.0
-
-
-def bench_ppo(decisions: int) -> float:
-    """Robot-decisions per second of SB3 PPO training on one match in this process."""
-    import torch
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import DummyVecEnv
-
-    from agents.training_env import SharedPolicyVecEnv, TeamEnv
-
-    torch.set_num_threads(1)
-    env = SharedPolicyVecEnv(DummyVecEnv([lambda: TeamEnv("baseline")]))
-    model = PPO("MlpPolicy", env, n_steps=512, batch_size=512, n_epochs=5, device="cpu",
-                seed=0, policy_kwargs={"net_arch": [256, 256]})
-    model.learn(1024)  # warm up: imports, first compile
-    start = time.perf_counter()
-    model.learn(decisions, reset_num_timesteps=False)
-    wall = time.perf_counter() - start
-    env.close()
-    return decisions / wall
-
-
-def bench_ppo_both_cores(opponent: str, rollouts: int, n_envs: int = 4) -> dict:
-    """PPO as ``agents.training`` runs it, over both cores (its torch threads by phase):
-    robot-decisions per second while collecting (rollouts only) and overall (with the
-    updates), after one warm-up rollout."""
-    import torch
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    from agents.training import TrainConfig, UpdateThreads
-    from agents.training_env import make_team_vec_env
-
-    class RolloutClock(BaseCallback):
-        def __init__(self) -> None:
-            super().__init__()
-            self.collecting = 0.0
-            self._began = 0.0
-
-        def _on_rollout_start(self) -> None:
-            self._began = time.perf_counter()
-
-        def _on_rollout_end(self) -> None:
-            self.collecting += time.perf_counter() - self._began
-
-        def _on_step(self) -> bool:
-            return True
-
-    torch.set_num_threads(1)
-    venv = make_team_vec_env(n_envs, opponent, seed=0, prior="baseline")
-    model = PPO("MlpPolicy", venv, n_steps=512, batch_size=1024, n_epochs=5, device="cpu",
-                seed=0, policy_kwargs={"net_arch": [256, 256]})
-    per_rollout = venv.num_envs * 512
-    model.learn(per_rollout)  # warm up: the workers' imports, the first rollout
-    clock = RolloutClock()
-    start = time.perf_counter()
-    threads = UpdateThreads(TrainConfig.torch_threads, TrainConfig.update_threads)
-    model.learn(rollouts * per_rollout, reset_num_timesteps=False, callback=[threads, clock])
-    wall = time.perf_counter() - start
-    venv.close()
-    decisions = rollouts * per_rollout
-    return {"collecting": decisions / clock.collecting, "overall": decisions / wall}
-
-
-def plain_python_row(seconds: float, repeats: int) -> dict:
-    """The env row with baseline actions in a subprocess that ignores the compiled build."""
-    code = ("import json; from ubot_cli.bench import env_row; "
-            f"print(json.dumps(env_row('baseline', 'baseline', {seconds!r}, {repeats!r})))")
-    env = {**os.environ, compiled.PURE_ENV: "1"}
-    run = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
-                         text=True, check=True)
-    return json.loads(run.stdout.splitlines()[-1])
-
-
-def env_row(blue: str, yellow: str, seconds: float, repeats: int) -> dict:
-    """The stack's µs per tick (``env.step`` alone), best of ``repeats`` matches, and the
-    teams' own µs per tick beside it."""
-    ticks = int(seconds / TICK_S)
-    bench_env(2.0, blue, yellow, 0, "ssl")  # warm up
-    runs = [bench_env(seconds, blue, yellow, seed, "ssl") for seed in range(repeats)]
-    wall, steps, in_step = min(runs, key=lambda run: run[2])
-    return {"us_per_tick": in_step / ticks * 1e6, "env_steps_per_s": steps / in_step,
-            "teams_us_per_tick": (wall - in_step) / ticks * 1e6}
-
-
-def bench_vec_scaling(n_envs: int, steps: int) -> float:
-    """Env steps per second of ``n_envs`` match processes (SubprocVecEnv), random actions."""
-    from agents.training_env import make_team_vec_env
-
-    venv = make_team_vec_env(n_envs, "random", seed=0, subprocess=True)
-    venv.reset()
-    rng = np.random.default_rng(0)
-    actions = rng.uniform(-1, 1, (steps, venv.num_envs, 6))
-    for k in range(10):
-        venv.step(actions[k])
-    start = time.perf_counter()
-    for k in range(steps):
-        venv.step(actions[k])
-    wall = time.perf_counter() - start
-    venv.close()
-    return steps * n_envs / wall
-
-
-def bench_reset(resets: int) -> float:
-    """Mean wall seconds of ``UbotSoccer2v2.reset`` (a fresh world, the warm-up ticks)."""
-    from ubot_env.soccer import UbotSoccer2v2
-
-    env = UbotSoccer2v2()
-    env.reset(seed=0)
-    start = time.perf_counter()
-    for seed in range(resets):
-        env.reset(seed=seed)
-    return (time.perf_counter() - start) / resets
 
 
 def profile_env(seconds: float, path: Path) -> str:
@@ -207,7 +100,7 @@ def main(argv: list[str] | None = None) -> dict:
                      f"{args.seconds:g})")
 
     ticks = int(args.seconds / TICK_S)
-    duties = _duty_table(ticks)
+    duties = duty_table(ticks)
     targets = target_table(ticks)
     bench_plant(50, duties)  # compile the plant's kernel and warm up
     print(f"firmware and link modules: {compiled.state()}")

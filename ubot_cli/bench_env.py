@@ -11,50 +11,27 @@ The goal for now: the env with baseline actions at least 50× real time.
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
-from agents.registry import make_team
-from agents.team import play_match
+from agents.benchmark import bench_env
 from ubot_cli import cli
-from ubot_cli.bench_physics import _duty_table, bench_bare, bench_plant
 from ubot_cli.bench_table import (
     TIMING_COLUMNS,
-    add_ratios,
-    best_us_per_tick,
     check_json_output,
     print_table,
     report_goal,
     write_json,
 )
-from ubot_env.match import MatchRules
-from ubot_env.soccer import UbotSoccer2v2
+from ubot_env.benchmark import (
+    add_ratios,
+    bench_bare,
+    bench_plant,
+    best_us_per_tick,
+    duty_table,
+)
 from ubot_env.vision import VISION_PROFILES
 
 GOAL_REAL_TIME = 50.0
-
-
-def bench_env(seconds: float, blue: str, yellow: str, seed: int,
-              vision: str) -> tuple[float, int, float]:
-    """Wall seconds and env steps for one match of ``seconds`` (its one reset included),
-    and the wall seconds inside ``env.step`` alone (the stack, without the teams' policies)."""
-    env = UbotSoccer2v2(rules=MatchRules(duration_s=seconds), vision=vision)
-    steps = 0
-    in_step = 0.0
-    step = env.step
-
-    def timed_step(actions):
-        nonlocal steps, in_step
-        begin = time.perf_counter()
-        out = step(actions)
-        in_step += time.perf_counter() - begin
-        steps += 1
-        return out
-
-    env.step = timed_step
-    start = time.perf_counter()
-    play_match(env, make_team(blue), make_team(yellow), seed=seed)
-    return time.perf_counter() - start, steps, in_step
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -72,7 +49,7 @@ def main(argv: list[str] | None = None) -> dict:
 
     tick_ms = 20
     ticks = int(args.seconds * 1000 / tick_ms)
-    duties = _duty_table(ticks)
+    duties = duty_table(ticks)
     bench_plant(50, duties)  # compile and warm up
     bench_env(2.0, "baseline", "baseline", 0, args.vision)
     rows: dict[str, dict] = {

@@ -10,65 +10,24 @@ the plant is at least 300× real time on one core.
 
 from __future__ import annotations
 
-import math
-import time
 from pathlib import Path
 
 from ubot_cli import cli
 from ubot_cli.bench_table import (
     TIMING_COLUMNS,
-    add_ratios,
-    best_us_per_tick,
     check_json_output,
     print_table,
     report_goal,
     write_json,
 )
+from ubot_env.benchmark import (
+    add_ratios,
+    bench_bare,
+    bench_plant,
+    best_us_per_tick,
+    duty_table,
+)
 from ubot_env.world import World
-
-KICKOFF = [(-1.0, 0.4, 0.0), (-1.0, -0.4, 0.0), (1.0, 0.4, math.pi), (1.0, -0.4, math.pi)]
-
-
-def _fresh_world() -> World:
-    world = World(robots=4)
-    for i, pose in enumerate(KICKOFF):
-        world.set_robot_pose(i, *pose)
-    world.set_ball(0.0, 0.05, 0.5, 0.2)
-    return world
-
-
-def _duty_table(ticks: int) -> list[list[tuple[float, float, float]]]:
-    """Motor duties per tick and robot, precomputed so the timed loop only applies them."""
-    return [
-        [(0.6 * math.sin(0.05 * t + i), 0.6 * math.cos(0.031 * t + 2 * i), 0.4 * math.sin(0.02 * t))
-         for i in range(4)]
-        for t in range(ticks)
-    ]
-
-
-def bench_bare(ticks: int) -> float:
-    """Seconds for ``ticks`` ticks of Space.step alone over the same bodies."""
-    world = _fresh_world()
-    space, dt, n = world.space, world.dt, world.substeps_per_tick
-    start = time.perf_counter()
-    for _ in range(ticks):
-        for _ in range(n):
-            space.step(dt)
-    return time.perf_counter() - start
-
-
-def bench_plant(ticks: int, duties: list[list[tuple[float, float, float]]]) -> float:
-    """Seconds for ``ticks`` ticks of the plant with all twelve motors driven."""
-    world = _fresh_world()
-    set_duties, step = world.set_duties, world.step
-    start = time.perf_counter()
-    for t in range(ticks):
-        row = duties[t]
-        for i in range(4):
-            d = row[i]
-            set_duties(i, d[0], d[1], d[2])
-        step()
-    return time.perf_counter() - start
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -81,7 +40,7 @@ def main(argv: list[str] | None = None) -> dict:
     args = parser.parse_args(argv)
     check_json_output(parser, args.json)
 
-    duties = _duty_table(args.ticks)
+    duties = duty_table(args.ticks)
     bench_plant(50, duties)  # compile and warm up
     tick_s = World(robots=0).params.timing.tick_ms / 1000.0
     rows = {

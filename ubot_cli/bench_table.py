@@ -1,26 +1,13 @@
-"""What the benchmark tools share: best-of timing, ratios, the printed table, JSON."""
+"""What the benchmark tools share: the printed table, the goal line, JSON (the timing and
+the ratios are :mod:`ubot_env.benchmark`'s)."""
 
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 from ubot_cli import cli
-
-
-def best_us_per_tick(run: Callable[[], float], ticks: int, repeats: int) -> float:
-    """µs per tick of the fastest of ``repeats`` calls of ``run`` (which returns seconds)."""
-    return min(run() for _ in range(repeats)) / ticks * 1e6
-
-
-def add_ratios(rows: dict[str, dict], tick_s: float, references: dict[str, str]) -> None:
-    """Give every row its real-time factor and, per ``references`` (column -> row name),
-    its time as a multiple of that row's."""
-    for row in rows.values():
-        row["real_time_factor"] = tick_s / (row["us_per_tick"] * 1e-6)
-        for column, name in references.items():
-            row[column] = row["us_per_tick"] / rows[name]["us_per_tick"]
 
 
 def print_table(rows: dict[str, dict], columns: Sequence[tuple[str, str, str]],

@@ -1,8 +1,8 @@
-"""The soak, short: random and baseline play checked every tick and step (``ubot_cli.soak``)."""
+"""The soak, short: random and baseline play checked every tick and step (``agents.soak``)."""
 
 import pytest
 
-from ubot_cli.soak import soak
+from agents.soak import soak
 
 
 @pytest.mark.slow
