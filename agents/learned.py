@@ -16,10 +16,11 @@ from typing import Any
 import numpy as np
 
 from agents.team import Actions, Observations, TeamSpec
+from ubot_env.shipped import shipped_file
 
 POLICY_INFO_KEY = "ubot_policy_info"
-# The policy shipped in the repo (docs/training.md says how it was made); make_team("trained")
-SHIPPED_POLICY = Path(__file__).resolve().parent / "policies" / "residual_ppo.zip"
+# The policy shipped in the package (docs/training.md says how it was made); make_team("trained")
+SHIPPED_POLICY = shipped_file("agents", "policies/residual_ppo.zip")
 
 
 def _algorithms() -> dict[str, Any]:

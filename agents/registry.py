@@ -16,6 +16,17 @@ TEAM_NAMES = ("baseline", "trained", "still", "random")
 SELF_PLAY = "self"  # as an opponent (TeamEnv, TrainConfig): the learner plays both teams
 
 
+def modules_needed(name: str) -> tuple[str, ...]:
+    """The optional modules that :func:`make_team` needs for ``name`` (the ``train`` extra's
+    for a trained policy, the ``scale`` extra's for an RLlib checkpoint): for a tool to check
+    before it starts."""
+    if os.path.isfile(os.path.join(name, "rllib_checkpoint.json")):
+        return ("ray", "torch")
+    if name == "trained" or name.endswith(".zip") or "/" in name or os.sep in name:
+        return ("stable_baselines3", "torch")
+    return ()
+
+
 def make_team(name: str) -> TeamPolicy:
     """A team policy by name: ``baseline`` (scripted), ``trained`` (the policy shipped in
     ``agents/policies/``, PPO on the baseline), ``still``, ``random``, or the path of a

@@ -134,6 +134,20 @@ def test_no_build_at_all_is_plain_python_and_quiet(tmp_path, monkeypatch):
     assert not state.active and not state.built and "make native" in state.reason
 
 
+def test_an_installed_package_is_never_told_to_run_make(tmp_path, monkeypatch):
+    """A wheel has no Makefile beside its packages: no build, and no advice to make one."""
+    monkeypatch.setattr(compiled, "MANIFEST", tmp_path / "missing.json")
+    monkeypatch.setattr(compiled, "SOURCE_CHECKOUT", False)
+    monkeypatch.delenv(compiled.PURE_ENV, raising=False)
+    state = compiled._check()
+    assert not state.active and "installed package" in state.reason
+    assert "make" not in state.reason
+    _manifest(tmp_path, monkeypatch, toolchain={"python": "2.7"})  # one that cannot be used
+    state = compiled._check()
+    assert not state.active and "installed package" in state.reason
+    assert "make" not in state.reason
+
+
 STALE_RUN = """
 import warnings, json, sys
 import ubot_compiled

@@ -30,6 +30,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.status:
         print(state)
         return 0 if state.active else 1
+    if not ubot_compiled.SOURCE_CHECKOUT:
+        parser.error(f"the compiled build is made only in a source checkout (this is an "
+                     f"installed package, in {ubot_compiled.ROOT}): it runs as plain Python")
     if args.if_stale and (state.active or build.is_failed_build_current()):
         print(f"build/native: {state}")
         return 0
@@ -46,11 +49,11 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _exit_with_status(argv: list[str] | None) -> None:
+def exit_with_status(argv: list[str] | None) -> None:
     status = main(argv)
     if status:
         raise SystemExit(status)  # no build (or none active): said on stderr, not a crash
 
 
 if __name__ == "__main__":
-    cli.run(_exit_with_status)
+    cli.run(exit_with_status)

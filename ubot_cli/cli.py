@@ -22,6 +22,7 @@ mistake too when it escapes ``main``.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import math
 import os
 import signal
@@ -129,7 +130,7 @@ def parsed(parser: argparse.ArgumentParser, option: str, text: object,
 
 
 def robot_file(text: str) -> str:
-    """A robot file (``robot.json``, as ``ubot_cli.calibrate`` writes it) that reads as a
+    """A robot file (``robot.json``, as ``ubot-calibrate`` writes it) that reads as a
     robot: its path, checked now (every error names the file and what is wrong)."""
     from ubot_env.sysid.robot_file import RobotFileError, read_robot_file
 
@@ -201,6 +202,78 @@ def write_atomically(path: Path, data: bytes | str) -> None:
     write(path, data)
 
 
+# --- the optional extras: a missing one is one line naming it, before any work -------------
+DISTRIBUTION = "ubot-soccer"
+EXTRAS: dict[str, dict[str, str]] = {
+    # extra -> {module a tool imports: the distribution in pyproject.toml's extra that brings it}
+    "train": {"stable_baselines3": "stable-baselines3", "torch": "torch",
+              "tensorboard": "tensorboard", "scipy": "scipy"},
+    "tune": {"optuna": "optuna", "cmaes": "cmaes", "control": "control", "scipy": "scipy"},
+    "render": {"pygame": "pygame", "imageio_ffmpeg": "imageio-ffmpeg"},
+    "field": {"serial": "pyserial", "google.protobuf": "protobuf"},
+    "scale": {"ray": "ray"},
+    "ecosystem": {"torchrl": "torchrl", "tensordict": "tensordict", "supersuit": "supersuit"},
+    "native": {"mypy": "mypy"},
+    "dev": {"pyinstrument": "pyinstrument"},
+}
+
+
+def _importable(module: str) -> bool:
+    try:
+        return importlib.util.find_spec(module) is not None
+    except (ImportError, ValueError):  # a parent package missing (google for google.protobuf)
+        return False
+
+
+def install_hint(extras: Iterable[str]) -> str:
+    extras = sorted(set(extras))
+    named = " and ".join(f"'{e}'" for e in extras)
+    return (f"the {named} extra{'s' if len(extras) > 1 else ''}: "
+            f"pip install '{DISTRIBUTION}[{','.join(extras)}]'")
+
+
+def require(needs: dict[str, str]) -> None:
+    """``needs``: module -> what needs it (``--blue trained``). Raises one UsageError naming
+    what cannot run and the extras that bring its missing modules, with the command that
+    installs them; checked before any work."""
+    missing = {module: what for module, what in needs.items() if not _importable(module)}
+    if missing:
+        whats = list(dict.fromkeys(missing.values()))
+        extras = [extra_of(module) or module for module in missing]
+        raise UsageError(f"{', '.join(whats)} need{'s' if len(whats) == 1 else ''} "
+                         f"{install_hint(extras)}")
+
+
+def require_extra(extra: str, what: str) -> None:
+    """``what`` (training, the PID tuner) needs all of ``extra``: one line if any is missing."""
+    require(dict.fromkeys(EXTRAS[extra], what))
+
+
+def _of(module: str | None) -> tuple[str, str] | None:
+    """(extra, distribution) that brings ``module`` (a module of it, or a package above it:
+    ``google`` for ``google.protobuf``), or None."""
+    for extra, modules in EXTRAS.items():
+        for name, distribution in modules.items():
+            if module and (module == name or module.startswith(name + ".")
+                           or name.startswith(module + ".")):
+                return extra, distribution
+    return None
+
+
+def extra_of(module: str | None) -> str | None:
+    """The extra that brings ``module``, or None."""
+    found = _of(module)
+    return found[0] if found else None
+
+
+def _not_installed(error: ModuleNotFoundError) -> str | None:
+    """The one line for an import of one of our extras' modules that failed, or None."""
+    found = _of(error.name)
+    if found is None:
+        return None
+    return f"{found[1]} is not installed; it comes with {install_hint([found[0]])}"
+
+
 # --- running a tool -----------------------------------------------------------------------
 def _raise_interrupted(signum: int, _frame: object) -> None:
     raise Interrupted(signum)
@@ -230,18 +303,48 @@ def run(main: Callable[[list[str] | None], object], argv: list[str] | None = Non
     except Interrupted as stop:
         _print_error(f"stopped ({stop})")
         raise SystemExit(128 + stop.signum) from None
+    except ModuleNotFoundError as error:
+        line = _not_installed(error)
+        if line is None:  # not one of ours to install: a crash
+            _crash(error, debug)
+        if debug:
+            traceback.print_exc()
+        _print_error(line)
+        raise SystemExit(USAGE_ERROR) from None
     except Exception as error:
         if isinstance(error, UsageError) or _is_parameter_error(error):
             if debug:
                 traceback.print_exc()
             _print_error(str(error))
             raise SystemExit(USAGE_ERROR) from None
-        # a crash: one line unless asked for the traceback
-        if debug:
-            traceback.print_exc()
-        _print_error(f"{type(error).__name__}: {error}"
-                     + ("" if debug else " (run again with --debug for the traceback)"))
-        raise SystemExit(1) from None
+        _crash(error, debug)
     finally:
         signal.signal(signal.SIGTERM, previous)
     raise SystemExit(0)
+
+
+def _crash(error: Exception, debug: bool) -> NoReturn:
+    """A crash: one line unless asked for the traceback; exit 1."""
+    if debug:
+        traceback.print_exc()
+    _print_error(f"{type(error).__name__}: {error}"
+                 + ("" if debug else " (run again with --debug for the traceback)"))
+    raise SystemExit(1) from None
+
+
+def run_module(module: str, function: str = "main") -> NoReturn:
+    """A console entry point: import the tool ``module`` and :func:`run` its ``function``. The
+    import is inside the same guard, so a tool whose extra is missing says so in one line
+    even when the module itself imports it."""
+    import importlib
+
+    argv = sys.argv[1:]
+    try:
+        tool = importlib.import_module(module)
+    except ModuleNotFoundError as error:
+        line = _not_installed(error)
+        if line is None or "--debug" in argv:
+            raise
+        _print_error(line)
+        raise SystemExit(USAGE_ERROR) from None
+    run(getattr(tool, function), argv)

@@ -44,7 +44,7 @@ from rich.progress import (
 
 from agents.evaluation import MatchRecord, Tally, markdown_table, summarise
 from agents.match_runner import EvaluationConfig, GifRequest, evaluate, match_env_settings
-from agents.registry import make_team
+from agents.registry import make_team, modules_needed
 from ubot_cli import cli
 from ubot_env.vision import VISION_PROFILES
 
@@ -195,6 +195,9 @@ def main(argv: list[str] | None = None) -> dict:
         problem = cli.output_problem(args.out / name)
         if problem:
             parser.error(f"--out: {problem}")
+    cli.require({**{module: f"{option} {name}" for option, name in (("--policy", args.policy),
+                 ("--opponent", args.opponent)) for module in modules_needed(name)},
+                 "scipy": "the intervals"})
     _check_teams(parser, args)
     done = _previous_matches(parser, args, config)
     if any(r.index == 0 for r in done):

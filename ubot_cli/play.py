@@ -21,7 +21,7 @@ from pathlib import Path
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-from agents.registry import TEAM_NAMES, make_team
+from agents.registry import TEAM_NAMES, make_team, modules_needed
 from agents.team import TeamPolicy, play_match
 from ubot_cli import cli
 from ubot_env.config import ParameterError
@@ -85,7 +85,12 @@ def main(argv: list[str] | None = None) -> dict:
                         help=f"video pixels per metre ({PPM_RANGE[0]:g}..{PPM_RANGE[1]:g})")
     args = parser.parse_args(argv)
 
-    # Every check before the env is built or the match runs.
+    # Every check before the env is built or the match runs; first, what is not installed.
+    needs = {module: f"{option} {name}" for option, name in (("--blue", args.blue),
+             ("--yellow", args.yellow)) for module in modules_needed(name)}
+    if not args.no_video and args.video.suffix.lower() == ".mp4":
+        needs["imageio_ffmpeg"] = f"--video {args.video}"
+    cli.require(needs)
     decision_s = _decision_s()
     if args.video_fps * decision_s > 1.0 + 1e-9:
         parser.error(f"--video-fps: at most {1.0 / decision_s:g} (one frame a decision; got "

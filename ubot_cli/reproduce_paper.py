@@ -125,11 +125,11 @@ def _number(value):
     return float(value)
 
 
-def _exit_with_status(argv: list[str] | None) -> None:
+def exit_with_status(argv: list[str] | None) -> None:
     status = main(argv)
     if status:
         raise SystemExit(status)  # rows outside their bands: a result, not a crash
 
 
 if __name__ == "__main__":
-    cli.run(_exit_with_status)
+    cli.run(exit_with_status)

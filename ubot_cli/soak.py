@@ -105,11 +105,11 @@ def main(argv: list[str] | None = None) -> int:
     return 0 if all(r.ok for r in reports) else 1
 
 
-def _exit_with_status(argv: list[str] | None) -> None:
+def exit_with_status(argv: list[str] | None) -> None:
     status = main(argv)
     if status:
         raise SystemExit(status)  # a check failed: a finding, not a crash
 
 
 if __name__ == "__main__":
-    cli.run(_exit_with_status)
+    cli.run(exit_with_status)

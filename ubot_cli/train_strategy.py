@@ -1,6 +1,6 @@
 """Train a team strategy with stable-baselines3 against the baseline (or a curriculum, a league).
 
-    python -m ubot_cli.train_strategy --config configs/residual_ppo.toml --out out/train/run
+    python -m ubot_cli.train_strategy --config residual_ppo --out out/train/run
     python -m ubot_cli.train_strategy --total-steps 20000 --n-envs 2 --out out/train/smoke
     python -m ubot_cli.train_strategy --resume out/train/run                 # where it stopped
     python -m ubot_cli.train_strategy --resume out/train/run --total-steps 4000000
@@ -40,6 +40,7 @@ from agents.training import (
 )
 from ubot_cli import cli
 from ubot_env.config import ParameterError
+from ubot_env.shipped import shipped_file
 
 DEFAULT_OUT = Path("out/train/run")
 
@@ -55,10 +56,17 @@ def _setting(text: str) -> tuple[str, object]:
     return key.strip(), parsed
 
 
+# The configs that ship in agents/configs/, by name: ``--config residual_ppo``.
+SHIPPED_CONFIGS = {name: shipped_file("agents", f"configs/{name}.toml")
+                   for name in ("residual_ppo",)}
+
+
 def build_parser() -> cli.ArgumentParser:
     parser = cli.ArgumentParser(description=__doc__.splitlines()[0],
                                 argument_default=argparse.SUPPRESS)  # given: in args
-    parser.add_argument("--config", type=Path, help="a TOML file of TrainConfig settings")
+    parser.add_argument("--config", type=Path,
+                        help=f"a TOML file of TrainConfig settings, or the name of one shipped "
+                             f"({', '.join(sorted(SHIPPED_CONFIGS))}: the shipped policy's)")
     parser.add_argument("--out", type=Path,
                         help=f"the run folder (default {DEFAULT_OUT}; resumed: the run's own)")
     parser.add_argument("--resume", type=Path,
@@ -87,6 +95,8 @@ def _changes(args: argparse.Namespace, parser: cli.ArgumentParser) -> dict:
     """The settings given on this command line: --config's, the flags, --set on top."""
     changes: dict = {}
     if "config" in args:
+        if not args.config.is_file() and str(args.config) in SHIPPED_CONFIGS:
+            args.config = SHIPPED_CONFIGS[str(args.config)]
         if not args.config.is_file():
             parser.error(f"--config: no file {args.config}")
         try:
@@ -125,6 +135,7 @@ def _named(message: str, args: argparse.Namespace) -> str:
 def main(argv: list[str] | None = None) -> dict:
     parser = build_parser()
     args = parser.parse_args(argv)
+    cli.require_extra("train", "training")
     overwrite = getattr(args, "overwrite", False)
     changes = _changes(args, parser)
     try:

@@ -13,7 +13,7 @@ Writes to --out (default out/tuning/): the study (study.db), the best gains as a
 On a real robot (its serial port, SSL-Vision; docs/field.md), through the same tuning
 session over the link:
 
-    python -m ubot_cli.tune_pid --port /dev/rfcomm0 --apply docs/tuned_gains.json
+    python -m ubot_cli.tune_pid --port /dev/rfcomm0 --apply tuned
     python -m ubot_cli.tune_pid --port /dev/rfcomm0 --identify simc --loops w1,w2,w3
 """
 
@@ -35,6 +35,7 @@ from controllers.config import LOOP_NAMES
 from controllers.pid import PidGains
 from ubot_cli import cli
 from ubot_env import classical_tuning, tuning_search
+from ubot_env.shipped import TUNED_GAINS
 from ubot_env.tuning_search import SearchSetup
 from ubot_env.vision import VISION_PROFILES
 
@@ -74,8 +75,8 @@ def main(argv: list[str] | None = None) -> None:
     field = parser.add_argument_group("a real robot (or ubot_cli.sim_field) over its serial port")
     field.add_argument("--port", help="the robot's serial port: tune it, not the simulator")
     field.add_argument("--baud", type=cli.positive_int, default=115200)
-    field.add_argument("--apply", type=Path, help="send these gains (a FirmwareConfig file) "
-                       "and read them back")
+    field.add_argument("--apply", type=Path, help="send these gains (a FirmwareConfig file, or "
+                       "'tuned': the searched gains that ship) and read them back")
     field.add_argument("--identify", choices=classical_tuning.RULES, default="simc",
                        help="without --apply: identify the loops by step tests and tune them")
     field.add_argument("--loops", default=",".join(LOOP_NAMES), help="loops to identify")
@@ -224,6 +225,8 @@ def _check_field(parser: cli.ArgumentParser, args) -> None:
         except ValueError as error:
             parser.error(f"{option}: {error}")
     if args.apply is not None:
+        if str(args.apply) == "tuned" and not args.apply.exists():
+            args.apply = TUNED_GAINS
         try:
             FirmwareConfig.from_file(args.apply)
         except (OSError, ValueError) as error:

@@ -40,6 +40,14 @@ NATIVE_DIR = ROOT / "build" / "native"
 MANIFEST = NATIVE_DIR / "manifest.json"
 PURE_ENV = "UBOT_PURE_PYTHON"  # set (to anything but "" or "0") to ignore the build
 MANIFEST_FORMAT = 2  # 1: compiled modules' digests only (could go stale unseen)
+# A source checkout (the packages beside the Makefile that builds them) can make the build;
+# an installed wheel cannot, and is never told to.
+SOURCE_CHECKOUT = (ROOT / "Makefile").is_file() and (ROOT / "pyproject.toml").is_file()
+
+
+def _rebuild() -> str:
+    """What to do about a build that cannot be used, as this install can do it."""
+    return "run `make native`" if SOURCE_CHECKOUT else "an installed package runs as plain Python"
 
 
 class NativeBuildWarning(RuntimeWarning):
@@ -105,15 +113,17 @@ def _check() -> NativeState:
     if os.environ.get(PURE_ENV, "") not in ("", "0"):
         return NativeState(False, f"plain Python ({PURE_ENV} is set)")
     if not MANIFEST.is_file():
-        return NativeState(False, "plain Python (no compiled build: `make native` makes one "
-                                  "in a source checkout)")
+        return NativeState(False, "plain Python (no compiled build: run `make native`)"
+                           if SOURCE_CHECKOUT else
+                           "plain Python (an installed package: the compiled build is made only "
+                           "in a source checkout)")
     try:
         manifest = read_manifest()
     except (OSError, ValueError) as error:
         return NativeState(False, f"plain Python (unreadable {MANIFEST}: {error})", True)
     if manifest.get("format") != MANIFEST_FORMAT:
-        return NativeState(False, "plain Python (a build from an older builder: run "
-                                  "`make native`)", True)
+        return NativeState(False, f"plain Python (a build from an older builder: {_rebuild()})",
+                           True)
     if manifest.get("failed"):
         return NativeState(False, f"plain Python (the compiled build failed: "
                                   f"{manifest['failed']})", True)
@@ -122,13 +132,13 @@ def _check() -> NativeState:
                  if built_with.get(key) != value]
     if different:
         return NativeState(False, f"plain Python (built by another toolchain: "
-                                  f"{', '.join(different)}; run `make native`)", True)
+                                  f"{', '.join(different)}; {_rebuild()})", True)
     changed = changed_sources(manifest)
     if changed:
         shown = ", ".join(changed[:4]) + (f" and {len(changed) - 4} more"
                                           if len(changed) > 4 else "")
         return NativeState(False, f"plain Python (changed since the compiled build: {shown};"
-                                  f" run `make native`)", True)
+                                  f" {_rebuild()})", True)
     modules = tuple(sorted(manifest.get("modules", {})))
     return NativeState(True, f"compiled with mypyc ({len(modules)} modules)", True, modules)
 

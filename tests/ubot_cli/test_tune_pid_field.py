@@ -3,7 +3,6 @@
 
 import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 
@@ -15,8 +14,7 @@ from controllers import FirmwareConfig  # noqa: E402
 from fieldlink.sim_field import SimulatedField  # noqa: E402
 from tests.fieldlink.field_helpers import loopback_vision_address  # noqa: E402
 from ubot_cli import tune_pid  # noqa: E402
-
-ROOT = Path(__file__).resolve().parents[2]
+from ubot_env.shipped import TUNED_GAINS  # noqa: E402
 
 
 @pytest.fixture
@@ -31,8 +29,8 @@ def robot(tmp_path):
 
 def test_apply_loads_gains_onto_the_robot(robot) -> None:
     field, port = robot
-    tune_pid.main([*port, "--apply", str(ROOT / "docs/tuned_gains.json")])
-    wanted = FirmwareConfig.from_file(ROOT / "docs/tuned_gains.json").gains
+    tune_pid.main([*port, "--apply", "tuned"])
+    wanted = FirmwareConfig.from_file(TUNED_GAINS).gains
     for loop in ("w1", "x", "th"):
         assert field.arena.firmwares[0].gains(loop) == wanted.of(loop)
 

@@ -5,7 +5,6 @@ import dataclasses
 import json
 import math
 import traceback
-from pathlib import Path
 
 import gymnasium
 import numpy as np
@@ -19,10 +18,10 @@ from controllers.config import Gains
 from controllers.pid import Pid
 from ubot_env.config import ParameterError
 from ubot_env.pid_tuning import GainSpace, MoveExperiment, RobotVariation, UbotPidTuning
+from ubot_env.shipped import TUNED_GAINS
 from ubot_env.tuning_search import evaluate, objective
 from ubot_env.world import World
 
-ROOT = Path(__file__).resolve().parents[2]
 QUICK_MOVES = MoveExperiment(heading_offsets=(0.0, 90.0), repeats=1)
 
 
@@ -175,7 +174,7 @@ def test_a_small_search_beats_the_default():
 
 
 def test_the_tuned_gains_file_loads():
-    data = json.loads((ROOT / "docs" / "tuned_gains.json").read_text())
+    data = json.loads(TUNED_GAINS.read_text())
     config = FirmwareConfig.from_dict(data)  # what from_file does with the file's table
     # The search flashes gains and set-point shaping; every other limit stays the default.
     assert set(data) == {"gains", "limits"}
@@ -192,7 +191,7 @@ def test_the_tuned_gains_file_loads():
 def test_tuned_gains_beat_the_default_and_meet_the_paper():
     from ubot_env.tuning_report import section4_result
 
-    tuned = section4_result("searched", FirmwareConfig.from_file(ROOT / "docs/tuned_gains.json"),
+    tuned = section4_result("searched", FirmwareConfig.from_file(TUNED_GAINS),
                             seed=7)
     default = section4_result("default", FirmwareConfig(), seed=7)
     assert tuned.summary.meets_paper
