@@ -6,8 +6,12 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 EXTRAS ?= train,tune,render,field,scale,ecosystem,native,dev
+# Other Pythons (make test-py PY_VERSION=3.12): every extra but those that need torch, whose
+# CPU build on this machine's disk is for 3.11 only; the tests that need torch skip there.
+PY_VERSION ?= 3.12
+NO_TORCH_EXTRAS ?= tune,render,field,native,dev
 
-.PHONY: demo paper physics-demo native test test-pure test-slow test-all lint bench proto clean
+.PHONY: demo paper physics-demo native test test-pure test-slow test-all test-py wheel-check lint bench proto clean
 
 # torch==2.13.0 goes in first: it is the CPU build on this machine's disk, and a
 # plain or open-ended torch requirement would pull a multi-GB CUDA build.
@@ -47,6 +51,27 @@ test-slow: native
 
 test-all: test test-slow
 
+# The default suite on another Python, in .venv-$(PY_VERSION), plain Python (the compiled
+# build is this interpreter's): the interpreter is pyenv's $(PY_VERSION).x or
+# python$(PY_VERSION) on PATH, and its absence is an error, not a skip.
+test-py:
+	@root=$$(pyenv root 2>/dev/null || echo "$$HOME/.pyenv"); \
+	py=$$(ls -d "$$root"/versions/$(PY_VERSION).*/bin/python 2>/dev/null | sort -V | tail -1); \
+	test -n "$$py" || py=$$(command -v python$(PY_VERSION) || true); \
+	if [ -z "$$py" ]; then echo "error: no Python $(PY_VERSION) here (pyenv install $(PY_VERSION), or put python$(PY_VERSION) on PATH)" >&2; exit 1; fi; \
+	venv=.venv-$(PY_VERSION); \
+	if [ ! -f $$venv/.installed-stamp ] || [ pyproject.toml -nt $$venv/.installed-stamp ]; then \
+	  echo "$$venv from $$py ($$($$py --version))"; \
+	  $$py -m venv $$venv && $$venv/bin/python -m pip install -qq --upgrade pip && \
+	  $$venv/bin/python -m pip install -qq -e ".[$(NO_TORCH_EXTRAS)]" && touch $$venv/.installed-stamp; \
+	fi; \
+	UBOT_PURE_PYTHON=1 $$venv/bin/python -m pytest -q -m "not slow" -p no:cacheprovider
+
+# The wheel as a user installs it: built, installed into a fresh venv with no extra, then
+# with the train and render extras, each running the main job outside the source tree.
+wheel-check:
+	bash .ci/wheel_check
+
 lint: $(STAMP)
 	$(PY) -m ruff check .
 
@@ -60,4 +85,4 @@ proto: $(STAMP)
 	$(PY) -m grpc_tools.protoc -Ifieldlink --python_out=fieldlink fieldlink/ssl_vision_wrapper.proto
 
 clean:
-	rm -rf $(VENV) out build .pytest_cache .ruff_cache .mypy_cache
+	rm -rf $(VENV) .venv-3.* out build dist .pytest_cache .ruff_cache .mypy_cache

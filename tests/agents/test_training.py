@@ -4,17 +4,20 @@ import json
 
 import numpy as np
 import pytest
-import torch
 
-from agents.imitation import Demonstrations, clone_into, collect_demonstrations
-from agents.learned import load_model, read_policy_info
-from agents.registry import make_team
-from agents.team import play_match
-from agents.training import TrainConfig, build_model, train
-from agents.training_env import make_team_vec_env
-from ubot_cli import train_strategy
-from ubot_env.match import MatchRules
-from ubot_env.soccer import UbotSoccer2v2
+pytest.importorskip("torch", reason="needs the train extra (torch)")
+pytest.importorskip("stable_baselines3", reason="needs the train extra (stable_baselines3)")
+import torch  # noqa: E402
+
+from agents.imitation import Demonstrations, clone_into, collect_demonstrations  # noqa: E402
+from agents.learned import load_model, read_policy_info  # noqa: E402
+from agents.registry import make_team  # noqa: E402
+from agents.team import play_match  # noqa: E402
+from agents.training import TrainConfig, build_model, train  # noqa: E402
+from agents.training_env import make_team_vec_env  # noqa: E402
+from ubot_cli import train_strategy  # noqa: E402
+from ubot_env.match import MatchRules  # noqa: E402
+from ubot_env.soccer import UbotSoccer2v2  # noqa: E402
 
 TINY = dict(n_envs=2, n_steps=64, batch_size=128, n_epochs=1, match_s=2.0, eval_every=0,
             checkpoint_every=256, net_arch=[16, 16])

@@ -2,25 +2,27 @@
 
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
-from stable_baselines3.common.env_checker import check_env as sb3_check_env
-from stable_baselines3.common.vec_env import DummyVecEnv
 
-from agents.learned import LearnedTeam, save_policy
-from agents.registry import make_team
-from agents.team import StillTeam, play_match
-from agents.training import TrainConfig, build_model
-from agents.training_env import (
+pytest.importorskip("stable_baselines3", reason="needs the train extra (stable_baselines3)")
+from gymnasium.utils.env_checker import check_env  # noqa: E402
+from stable_baselines3.common.env_checker import check_env as sb3_check_env  # noqa: E402
+from stable_baselines3.common.vec_env import DummyVecEnv  # noqa: E402
+
+from agents.learned import LearnedTeam, save_policy  # noqa: E402
+from agents.registry import make_team  # noqa: E402
+from agents.team import StillTeam, play_match  # noqa: E402
+from agents.training import TrainConfig, build_model  # noqa: E402
+from agents.training_env import (  # noqa: E402
     ObservationScaler,
     ResidualPrior,
     SharedPolicyVecEnv,
     TeamEnv,
     make_team_vec_env,
 )
-from ubot_env.match import MatchRules
-from ubot_env.observation import OBS_SIZE
-from ubot_env.rewards import REWARD_TERMS
-from ubot_env.soccer import UbotSoccer2v2
+from ubot_env.match import MatchRules  # noqa: E402
+from ubot_env.observation import OBS_SIZE  # noqa: E402
+from ubot_env.rewards import REWARD_TERMS  # noqa: E402
+from ubot_env.soccer import UbotSoccer2v2  # noqa: E402
 
 SHORT = MatchRules(duration_s=1.0)
 

@@ -14,8 +14,11 @@ from pathlib import Path
 
 import pytest
 
-from agents.training import TrainConfig
-from tests.cli.cli_helpers import ROOT, assert_usage_error, run_batch, snapshot
+pytest.importorskip("torch", reason="needs the train extra (torch)")
+pytest.importorskip("stable_baselines3", reason="needs the train extra (stable_baselines3)")
+
+from agents.training import TrainConfig  # noqa: E402
+from tests.cli.cli_helpers import ROOT, assert_usage_error, run_batch, snapshot  # noqa: E402
 
 TOOL = "ubot_cli.train_strategy"
 TINY = ["--n-envs", "1", "--set", "n_steps=64", "--set", "batch_size=64", "--set", "n_epochs=1",
