@@ -5,12 +5,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.learned import SHIPPED_POLICY, LearnedTeam, read_policy_info
-from agents.match_runner import EvaluationConfig, evaluate
-from agents.registry import make_team
-from agents.team import TeamSpec, play_match
-from ubot_env.match import MatchRules
-from ubot_env.soccer import UbotSoccer2v2
+pytest.importorskip("stable_baselines3", reason="needs the train extra (stable_baselines3)")
+pytest.importorskip("torch", reason="needs the train extra (torch)")
+
+from agents.learned import SHIPPED_POLICY, LearnedTeam, read_policy_info  # noqa: E402
+from agents.match_runner import EvaluationConfig, evaluate  # noqa: E402
+from agents.registry import make_team  # noqa: E402
+from agents.team import TeamSpec, play_match  # noqa: E402
+from ubot_env.match import MatchRules  # noqa: E402
+from ubot_env.soccer import UbotSoccer2v2  # noqa: E402
 
 SHIPPED = Path(__file__).resolve().parents[2] / "agents" / "policies" / "residual_ppo.zip"
 

@@ -38,7 +38,10 @@ def _scratch(folder) -> None:
 
 @pytest.fixture(scope="module")
 def play_runs(tmp_path_factory):
-    return run_batch("ubot_cli.play", [["--headless", *args] for args, _ in BAD_PLAY],
+    # blue the baseline (a later --blue wins): these are option mistakes, not a missing extra
+    # (the default trained team needs the train extra, which tests/cli/test_cli_extras.py checks)
+    return run_batch("ubot_cli.play", [["--headless", "--blue", "baseline", *args]
+                                       for args, _ in BAD_PLAY],
                      tmp_path_factory.mktemp("play"), _scratch)
 
 
