@@ -6,8 +6,12 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 EXTRAS ?= train,tune,render,field,scale,ecosystem,native,dev
+# Other Pythons (make test-py PY_VERSION=3.12): every extra but those that need torch, whose
+# CPU build on this machine's disk is for 3.11 only; the tests that need torch skip there.
+PY_VERSION ?= 3.12
+NO_TORCH_EXTRAS ?= tune,render,field,native,dev
 
-.PHONY: demo paper physics-demo native test test-pure test-slow test-all lint bench proto clean
+.PHONY: demo paper physics-demo native test test-pure test-slow test-all test-py wheel-check lint bench proto clean
 
 # torch==2.13.0 goes in first: it is the CPU build on this machine's disk, and a
 # plain or open-ended torch requirement would pull a multi-GB CUDA build.
@@ -24,16 +28,16 @@ $(STAMP): pyproject.toml
 # they import, the interpreter or mypy changed; if the build cannot run, everything still
 # works as plain Python.
 native: $(STAMP)
-	$(PY) -m scripts.build_native --if-stale || true
+	$(PY) -m ubot_cli.build_native --if-stale || true
 
 demo: native
-	$(PY) -m scripts.play
+	$(PY) -m ubot_cli.play
 
 paper: native
-	$(PY) -m scripts.reproduce_paper
+	$(PY) -m ubot_cli.reproduce_paper
 
 physics-demo: native
-	$(PY) -m scripts.demo_physics
+	$(PY) -m ubot_cli.demo_physics
 
 test: native
 	$(PY) -m pytest -q -m "not slow"
@@ -47,12 +51,33 @@ test-slow: native
 
 test-all: test test-slow
 
+# The default suite on another Python, in .venv-$(PY_VERSION), plain Python (the compiled
+# build is this interpreter's): the interpreter is pyenv's $(PY_VERSION).x or
+# python$(PY_VERSION) on PATH, and its absence is an error, not a skip.
+test-py:
+	@root=$$(pyenv root 2>/dev/null || echo "$$HOME/.pyenv"); \
+	py=$$(ls -d "$$root"/versions/$(PY_VERSION).*/bin/python 2>/dev/null | sort -V | tail -1); \
+	test -n "$$py" || py=$$(command -v python$(PY_VERSION) || true); \
+	if [ -z "$$py" ]; then echo "error: no Python $(PY_VERSION) here (pyenv install $(PY_VERSION), or put python$(PY_VERSION) on PATH)" >&2; exit 1; fi; \
+	venv=.venv-$(PY_VERSION); \
+	if [ ! -f $$venv/.installed-stamp ] || [ pyproject.toml -nt $$venv/.installed-stamp ]; then \
+	  echo "$$venv from $$py ($$($$py --version))"; \
+	  $$py -m venv $$venv && $$venv/bin/python -m pip install -qq --upgrade pip && \
+	  $$venv/bin/python -m pip install -qq -e ".[$(NO_TORCH_EXTRAS)]" && touch $$venv/.installed-stamp; \
+	fi; \
+	UBOT_PURE_PYTHON=1 $$venv/bin/python -m pytest -q -m "not slow" -p no:cacheprovider
+
+# The wheel as a user installs it: built, installed into a fresh venv with no extra, then
+# with the train and render extras, each running the main job outside the source tree.
+wheel-check:
+	bash .ci/wheel_check
+
 lint: $(STAMP)
 	$(PY) -m ruff check .
 
 bench: native
-	$(PY) -m scripts.bench --json out/bench.json
-	$(PY) -m scripts.bench_firmware
+	$(PY) -m ubot_cli.bench --json out/bench.json
+	$(PY) -m ubot_cli.bench_firmware
 
 # The SSL-Vision and SSL game-controller messages' Python modules from our .protos
 # (grpcio-tools' protoc, in the dev extra); the results are committed, and a test checks
@@ -62,4 +87,4 @@ proto: $(STAMP)
 	$(PY) -m grpc_tools.protoc -Ifieldlink --python_out=fieldlink $(PROTOS)
 
 clean:
-	rm -rf $(VENV) out build .pytest_cache .ruff_cache .mypy_cache
+	rm -rf $(VENV) .venv-3.* out build dist .pytest_cache .ruff_cache .mypy_cache

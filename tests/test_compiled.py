@@ -93,7 +93,7 @@ def test_the_dependencies_are_every_first_party_module_the_compiled_ones_reach()
     # Reached through imports of imports: the arena imports the world, which imports params.
     assert {"ubot_env.world", "ubot_env.params", "ubot_env.manufacturing", "controllers",
             "ubot_env"} <= closure.keys()
-    assert not any(name.split(".")[0] in ("numpy", "pymunk", "agents", "scripts")
+    assert not any(name.split(".")[0] in ("numpy", "pymunk", "agents", "ubot_cli")
                    for name in closure)
 
 
@@ -132,6 +132,20 @@ def test_no_build_at_all_is_plain_python_and_quiet(tmp_path, monkeypatch):
     monkeypatch.delenv(compiled.PURE_ENV, raising=False)
     state = compiled._check()
     assert not state.active and not state.built and "make native" in state.reason
+
+
+def test_an_installed_package_is_never_told_to_run_make(tmp_path, monkeypatch):
+    """A wheel has no Makefile beside its packages: no build, and no advice to make one."""
+    monkeypatch.setattr(compiled, "MANIFEST", tmp_path / "missing.json")
+    monkeypatch.setattr(compiled, "SOURCE_CHECKOUT", False)
+    monkeypatch.delenv(compiled.PURE_ENV, raising=False)
+    state = compiled._check()
+    assert not state.active and "installed package" in state.reason
+    assert "make" not in state.reason
+    _manifest(tmp_path, monkeypatch, toolchain={"python": "2.7"})  # one that cannot be used
+    state = compiled._check()
+    assert not state.active and "installed package" in state.reason
+    assert "make" not in state.reason
 
 
 STALE_RUN = """

@@ -1,4 +1,4 @@
-"""scripts/train_strategy.py as a user runs it: every mistake is one line and exit 2 before
+"""ubot_cli/train_strategy.py as a user runs it: every mistake is one line and exit 2 before
 anything is written or trained; Ctrl-C (SIGINT) and SIGTERM leave a checkpoint that
 ``--resume`` goes on from, with the run's own config."""
 
@@ -14,10 +14,13 @@ from pathlib import Path
 
 import pytest
 
-from agents.training import TrainConfig
-from tests.cli.cli_helpers import ROOT, assert_usage_error, run_batch, snapshot
+pytest.importorskip("torch", reason="needs the train extra (torch)")
+pytest.importorskip("stable_baselines3", reason="needs the train extra (stable_baselines3)")
 
-TOOL = "scripts.train_strategy"
+from agents.training import TrainConfig  # noqa: E402
+from tests.cli.cli_helpers import ROOT, assert_usage_error, run_batch, snapshot  # noqa: E402
+
+TOOL = "ubot_cli.train_strategy"
 TINY = ["--n-envs", "1", "--set", "n_steps=64", "--set", "batch_size=64", "--set", "n_epochs=1",
         "--set", "match_s=2.0", "--set", "net_arch=[8]", "--eval-every", "0",
         "--set", "checkpoint_every=0", "--opponent", "still", "--no-progress"]
