@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -22,6 +23,14 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 FAIL_WITHIN_S = 20.0  # s; an import of the tool plus its checks, on a loaded 2-core machine
+
+
+def ctrl_c_reaches_it() -> None:
+    """``preexec_fn`` for a tool a test will Ctrl-C: SIGINT as at a terminal. A job started
+    in the background by a non-interactive shell (as a CI runner may start the suite)
+    inherits SIGINT ignored, and Python then never raises KeyboardInterrupt."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
 
 
 @dataclass

@@ -14,7 +14,13 @@ from pathlib import Path
 
 import pytest
 
-from tests.cli.cli_helpers import ROOT, assert_usage_error, run_batch, snapshot
+from tests.cli.cli_helpers import (
+    ROOT,
+    assert_usage_error,
+    ctrl_c_reaches_it,
+    run_batch,
+    snapshot,
+)
 
 TOOL = "ubot_cli.evaluate"
 QUICK = ["--policy", "baseline", "--opponent", "still", "--duration", "2", "--workers", "1",
@@ -98,7 +104,8 @@ def test_a_stopped_evaluation_keeps_its_matches_and_resumes(tool, tmp_path, stop
     args = [*QUICK, "--matches", "40", "--no-gif", "--out", "ev"]
     proc = subprocess.Popen([sys.executable, "-m", TOOL, *args], cwd=tmp_path,
                             env={**os.environ, "PYTHONPATH": str(ROOT)},
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            preexec_fn=ctrl_c_reaches_it)
     log = tmp_path / "ev" / "matches.jsonl"
     try:
         deadline = time.monotonic() + 90

@@ -18,7 +18,13 @@ pytest.importorskip("torch", reason="needs the train extra (torch)")
 pytest.importorskip("stable_baselines3", reason="needs the train extra (stable_baselines3)")
 
 from agents.training import TrainConfig  # noqa: E402
-from tests.cli.cli_helpers import ROOT, assert_usage_error, run_batch, snapshot  # noqa: E402
+from tests.cli.cli_helpers import (  # noqa: E402
+    ROOT,
+    assert_usage_error,
+    ctrl_c_reaches_it,
+    run_batch,
+    snapshot,
+)
 
 TOOL = "ubot_cli.train_strategy"
 TINY = ["--n-envs", "1", "--set", "n_steps=64", "--set", "batch_size=64", "--set", "n_epochs=1",
@@ -130,7 +136,8 @@ def test_a_stopped_run_saves_a_checkpoint_and_resumes_with_its_own_config(
     proc = subprocess.Popen([sys.executable, "-m", TOOL, "--out", "run",
                              "--total-steps", "1000000", *TINY],
                             cwd=tmp_path, env=environment, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True,
+            preexec_fn=ctrl_c_reaches_it)
     try:
         # learn() has started once its TensorBoard folder exists; then let it step a while
         _wait_for(lambda: any((tmp_path / "run" / "tb").glob("run_*/events*")), "stepping")

@@ -19,7 +19,8 @@ from ubot_env import shipped
 
 ROOT = Path(__file__).resolve().parents[2]
 PROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]
-PACKAGES = ["agents", "controllers", "fieldlink", "teamserver", "ubot_cli", "ubot_compiled", "ubot_env"]
+PACKAGES = ["agents", "controllers", "fieldlink", "teamserver", "ubot_cli", "ubot_compiled",
+            "ubot_env"]
 
 
 def test_every_command_is_in_pyproject_and_runs_a_tool_function() -> None:

@@ -9,6 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.cli.cli_helpers import ctrl_c_reaches_it
+
 if importlib.util.find_spec("serial") is None or importlib.util.find_spec("google.protobuf") \
         is None:
     pytest.skip("needs the field extra (pyserial, protobuf)", allow_module_level=True)
@@ -292,7 +294,8 @@ def test_a_killed_team_server_tells_the_robots_to_stop(tmp_path, signum, status,
         server = subprocess.Popen(
             [sys.executable, "-m", "ubot_cli.team_server", *_field_args(ports, address, 60.0)],
             cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(root)},
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            preexec_fn=ctrl_c_reaches_it)
         try:
             deadline = time.monotonic() + 60.0
             while min(len(link.commands()) for link in links) < 90:  # 1.5 s of the match
