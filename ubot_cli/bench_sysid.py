@@ -176,6 +176,8 @@ def _plots(robots: list[dict], out: Path) -> None:
 def main(argv: list[str] | None = None) -> None:
     parser = cli.ArgumentParser(prog="python -m ubot_cli.bench_sysid", description=__doc__)
     parser.add_argument("--robots", type=cli.positive_int, default=10)
+    parser.add_argument("--first", type=cli.non_negative_int, default=0,
+                        help="the first hidden robot's seed (robots FIRST .. FIRST+N-1)")
     parser.add_argument("--vision", choices=("lab", "ssl"), default="ssl")
     parser.add_argument("--jobs", type=cli.positive_int, default=1)
     parser.add_argument("--out", type=Path, default=Path("out/sysid"))
@@ -184,7 +186,8 @@ def main(argv: list[str] | None = None) -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     with ProcessPoolExecutor(args.jobs) as pool:
-        robots = list(pool.map(bench_robot, range(args.robots), [args.vision] * args.robots))
+        seeds = range(args.first, args.first + args.robots)
+        robots = list(pool.map(bench_robot, seeds, [args.vision] * args.robots))
     summary = summarise(robots)
     summary["wall_s"] = time.perf_counter() - start
     report = {"summary": summary, "robots": [{k: v for k, v in r.items() if k != "trace"}

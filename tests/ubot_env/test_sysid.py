@@ -277,3 +277,15 @@ def test_the_full_plan_recovers_every_identifiable_parameter_within_ten_percent(
     truth = fit.truth_values(hidden)
     for name in IDENTIFIED:
         assert result.estimates[name].value == pytest.approx(truth[name], rel=0.10), name
+
+
+def test_an_interval_holds_the_models_own_error_besides_the_noise() -> None:
+    from ubot_env.sysid.fit import MODEL_ERROR_RELATIVE, Estimate, with_model_error
+
+    noise_only = Estimate(0.2, 1.96 * 0.0005, "V·s/rad")
+    widened = with_model_error("back_emf_2", noise_only)
+    model_sd = MODEL_ERROR_RELATIVE["back_emf"] * 0.2
+    assert widened.value == noise_only.value and widened.unit == noise_only.unit
+    assert widened.ci95 == pytest.approx(1.96 * (0.0005**2 + model_sd**2) ** 0.5)
+    assert with_model_error("wheel_radius_1", noise_only) == noise_only  # no model error
+    assert with_model_error("com_y", Estimate(0.0, 0.0, "m")).ci95 > 0  # absolute there

@@ -19,10 +19,11 @@ live in ``ubot_env.sysid.fit_geometry``, the drives' here, and :func:`fit_record
    friction, the body's inertia, the backlash, the actuation delay and the centre of mass,
    with the first excitation's backlash gaps and wheel angles as nuisance parameters.
 
-Confidence intervals come from each fit's Jacobian at the optimum: covariance
-``s²·(JᵀJ)⁻¹`` with ``s²`` the residuals' variance, 95 % as ±1.96 σ. They assume white
-residuals: the model's own small errors are correlated in time, so they are optimistic
-(docs/calibration.md compares them with the errors over hidden robots).
+Confidence intervals come from each fit's Jacobian at the optimum (for the drives, robust to
+residuals correlated within an excitation), 95 % as ±1.96 σ, with the model's own error
+(``MODEL_ERROR_RELATIVE``, ``MODEL_ERROR_ABSOLUTE``) added in quadrature: the noise alone
+left intervals that covered the truth on hidden robots 3 to 7 times in 10, because the
+model is simpler than the plant (docs/calibration.md compares them over hidden robots).
 
 What the experiment cannot tell apart, and what is fitted instead (``NOT_IDENTIFIABLE``):
 encoder counts show speed, never torque or current, so only ratios of torque to inertia
@@ -60,6 +61,32 @@ RESTARTS = ((dm.P_BACKLASH, 0.7), (dm.P_BACKLASH, 0.85), (dm.P_BACKLASH, 1.2),
             (dm.P_BACKLASH, 1.4))
 MAX_EVALUATIONS = 60  # model runs of every excitation per drive fit (each ~0.1 s)
 MAX_RESIDUAL_COUNTS = 6.0  # counts per period: a drive fit worse than this did not converge
+
+# The model's own error, one standard deviation: what a fit misses on a robot beyond its
+# noise, because the drive model is simpler than the plant it is fitted to (the intervals
+# from the Jacobian see only the noise, and covered the truth 3 to 7 times in 10). Relative
+# to the value, per family of parameters (absolute, in the parameter's unit, for the centre
+# of mass and the actuation delay, whose truths lie near 0). Calibrated once on hidden
+# robots 100-109 (``python -m ubot_cli.bench_sysid --first 100``): sqrt(RMS error² − mean
+# fit sd²) per family; checked on robots 0-9, which it never saw (docs/calibration.md).
+MODEL_ERROR_RELATIVE = {"back_emf": 0.0030, "resistance": 0.0088, "coulomb_friction": 0.0102,
+                        "body_inertia": 0.0086, "backlash": 0.0064, "vision_latency": 0.030}
+MODEL_ERROR_ABSOLUTE = {"com_x": 4.2e-4, "com_y": 4.2e-4,  # m
+                        "actuation_delay": 7.1e-4}  # s
+
+
+def with_model_error(name: str, estimate: Estimate) -> Estimate:
+    """``estimate`` with its interval widened by the model's own error (``MODEL_ERROR_*``):
+    the two standard deviations added in quadrature."""
+    family = name.rstrip("0123456789").rstrip("_")
+    if family in MODEL_ERROR_RELATIVE:
+        model = MODEL_ERROR_RELATIVE[family] * abs(estimate.value)
+    elif name in MODEL_ERROR_ABSOLUTE:
+        model = MODEL_ERROR_ABSOLUTE[name]
+    else:
+        return estimate
+    fit_sd = estimate.ci95 / Z95 if math.isfinite(estimate.ci95) else math.inf
+    return Estimate(estimate.value, Z95 * math.hypot(fit_sd, model), estimate.unit)
 
 NOT_IDENTIFIABLE = {
     "gear_efficiency": "torque never shows, only torque/inertia: η·Kt·N scales the drives' "
@@ -285,6 +312,8 @@ def fit_record(record: ExperimentRecord, design: RobotParams | None = None,
             best = other
     estimates, params, rms, _, gaps, traces = best
     estimates.update(radius_estimates)
+    estimates = {name: with_model_error(name, e) for name, e in estimates.items()}
+    vision = with_model_error("vision_latency", vision)
     # The motor's own resistance: the fitted total less the bridge's datasheet R_on.
     for k in range(3):
         total = estimates[f"resistance_{k + 1}"]
