@@ -96,6 +96,12 @@ class TrainConfig:
     seed: int = 0
     vision: str = "ssl"
     match_s: float = 120.0  # match length in training, s
+    # the env as the policy meets it (UbotSoccer2v2's settings): the policy file records
+    # them, and every match it later plays is set up the same way
+    relative_targets: bool = False  # targets as offsets from the robot's pose (else absolute)
+    relative_reach: float = 1.0  # m; the largest offset a relative target can ask for
+    decision_ticks: int = 5  # 20 ms firmware ticks per decision (5: every 100 ms)
+    goal_ends_episode: bool = False  # a goal ends the training episode (else: kick-off)
     # whom it plays: a team for make_team, "self" (self-play: it plays both teams, four
     # robot-decisions a step), or a curriculum [[until_step, team], ...]
     opponent: str = "baseline"
@@ -130,6 +136,9 @@ class TrainConfig:
     target_kl: float | None = None
     # logging, evaluation, checkpoints
     eval_every: int = 500_000  # steps; 0: never
+    # whom the evaluations play (best.zip is chosen on them): None for the training opponent
+    # (the last of a curriculum; the baseline in self-play)
+    eval_opponent: str | None = None
     eval_matches: int = 20
     eval_workers: int = 2
     checkpoint_every: int = 500_000
@@ -148,7 +157,11 @@ class TrainConfig:
             require_int(self, name, 0)
         require(self, "vision", isinstance(self.vision, str) and self.vision in VISION_PROFILES,
                 f"must be one of {', '.join(sorted(VISION_PROFILES))}")
-        require_positive(self, "match_s", "learning_rate", "clip_range", "max_grad_norm")
+        require_positive(self, "match_s", "learning_rate", "clip_range", "max_grad_norm",
+                         "relative_reach")
+        for name in ("relative_targets", "goal_ends_episode"):
+            require(self, name, isinstance(getattr(self, name), bool), "must be true or false")
+        require_int(self, "decision_ticks", 1)
         require_non_negative(self, "ent_coef", "vf_coef")
         require_finite(self, "log_std_init")
         for name in ("gamma", "gae_lambda"):
@@ -160,6 +173,10 @@ class TrainConfig:
         from ubot_env.referee import MatchRules
 
         MatchRules(duration_s=self.match_s)  # a match length the rules take
+        if self.eval_opponent is not None:
+            problem = team_problem(self.eval_opponent)
+            require(self, "eval_opponent", problem is None, f"{problem} (or None: the "
+                    "training opponent)")
         problem = team_problem(self.opponent) if self.opponent != SELF_PLAY else None
         require(self, "opponent", problem is None, f"{problem} (or {SELF_PLAY!r}: self-play)")
         require(self, "prior", self.prior is None or self.prior in PRIORS,
@@ -233,18 +250,37 @@ class TrainConfig:
                 return team
         return self.opponent
 
+    @property
+    def eval_team(self) -> str:
+        """Whom the evaluations play: ``eval_opponent``, else the training opponent."""
+        if self.eval_opponent is not None:
+            return self.eval_opponent
+        return "baseline" if self.opponent == SELF_PLAY else self.opponent
+
+    @property
+    def decision_s(self) -> float:
+        from ubot_env.params import WorldParams
+
+        return self.decision_ticks * WorldParams().timing.tick_ms / 1000.0
+
     def env_kwargs(self) -> dict:
         from ubot_env.referee import MatchRules
 
-        return {"vision": self.vision, "rules": MatchRules(duration_s=self.match_s),
+        return {"vision": self.vision,
+                "rules": MatchRules(duration_s=self.match_s,
+                                    goal_ends_episode=self.goal_ends_episode),
                 "reward_weights": RewardWeights(**self.reward), "prior": self.prior,
-                "residual_scale": tuple(self.residual_scale)}
+                "residual_scale": tuple(self.residual_scale),
+                "relative_targets": self.relative_targets,
+                "relative_reach": self.relative_reach, "decision_ticks": self.decision_ticks}
 
     def policy_info(self) -> dict:
-        """What goes into the policy file for ``LearnedTeam``."""
-        return {"relative_targets": False, "decision_s": 0.1, "prior": self.prior,
-                "residual_scale": list(self.residual_scale), "vision": self.vision,
-                "trained_with": self.to_dict()}
+        """What goes into the policy file for ``LearnedTeam``: how its matches must read its
+        actions and how often it decides, and the rest of how it was trained."""
+        return {"relative_targets": self.relative_targets,
+                "relative_reach": self.relative_reach, "decision_s": self.decision_s,
+                "prior": self.prior, "residual_scale": list(self.residual_scale),
+                "vision": self.vision, "trained_with": self.to_dict()}
 
 
 def _numbers(values: object, count: int) -> bool:
@@ -440,10 +476,11 @@ def clone_baseline(model: Any, config: TrainConfig, out: Path) -> dict:
 
 
 def evaluate_policy(path: str | Path, config: TrainConfig):
-    """``config.eval_matches`` matches of the policy at ``path`` against the baseline."""
+    """``config.eval_matches`` matches of the policy at ``path`` against ``config.eval_team``
+    (the training opponent unless ``eval_opponent`` says otherwise)."""
     from agents.evaluation_matches import EvaluationConfig, evaluate
 
-    run = evaluate(EvaluationConfig(policy=str(path), opponent="baseline",
+    run = evaluate(EvaluationConfig(policy=str(path), opponent=config.eval_team,
                                     matches=config.eval_matches, seed=10_000,
                                     vision=config.vision, duration_s=config.match_s),
                    workers=config.eval_workers)

@@ -44,7 +44,8 @@ def test_bad_settings_fail_at_construction_naming_them(bad, match) -> None:
 # One impossible value for every field: each must fail at construction, naming the field.
 BAD_VALUE = {
     "algorithm": "DQN", "total_steps": 0, "n_envs": "4", "seed": -1, "vision": "x-ray",
-    "match_s": 0.0, "opponent": "nobody", "curriculum": [[10, "nobody"]], "league_every": -5,
+    "match_s": 0.0, "relative_targets": "yes", "relative_reach": 0.0, "decision_ticks": 0,
+    "goal_ends_episode": 1, "eval_opponent": "nobody", "opponent": "nobody", "curriculum": [[10, "nobody"]], "league_every": -5,
     "league_size": 0, "league_share": 1.5, "prior": "champion", "residual_scale": [0.1] * 5,
     "critic_warmup_rollouts": 1.5, "imitation_matches": -1, "imitation_epochs": True,
     "reward": {"goal": "ten"}, "net_arch": [64, 0], "log_std_init": float("nan"),
@@ -161,6 +162,36 @@ def test_smoke_run_saves_resumes_loads_and_plays(tmp_path) -> None:
     env = UbotSoccer2v2(rules=MatchRules(duration_s=2.0))
     result = play_match(env, make_team(str(out / "final.zip")), make_team("baseline"), seed=1)
     assert result.match_time_s == 2.0
+
+
+def test_every_env_setting_reaches_the_env_and_the_policy_file(tmp_path) -> None:
+    config = TrainConfig(total_steps=256, opponent="still", relative_targets=True,
+                         relative_reach=0.6, decision_ticks=4, goal_ends_episode=True,
+                         **TINY)
+    kwargs = config.env_kwargs()
+    assert kwargs["relative_targets"] is True and kwargs["relative_reach"] == 0.6
+    assert kwargs["decision_ticks"] == 4 and kwargs["rules"].goal_ends_episode
+    env = UbotSoccer2v2(**{k: v for k, v in kwargs.items()
+                           if k not in ("prior", "residual_scale")})  # TeamEnv's own
+    assert env.codec.relative and env.decision_ms == 80
+    out = tmp_path / "run"
+    train(config, out, progress_bar=False)
+    info = read_policy_info(out / "final.zip")
+    assert info["relative_targets"] is True and info["relative_reach"] == 0.6
+    assert info["decision_s"] == pytest.approx(0.08)
+    # a match it plays is set up as it was trained (relative targets, 80 ms decisions)
+    from agents.evaluation_matches import match_env_settings
+
+    team = make_team(str(out / "final.zip"))
+    assert match_env_settings(team) == {"relative_targets": True, "relative_reach": 0.6,
+                                        "decision_ticks": 4}
+
+
+def test_the_evaluations_play_the_training_opponent_unless_told() -> None:
+    assert TrainConfig(opponent="still").eval_team == "still"
+    assert TrainConfig(curriculum=[[1000, "still"]], opponent="random").eval_team == "random"
+    assert TrainConfig(opponent="self").eval_team == "baseline"
+    assert TrainConfig(opponent="still", eval_opponent="baseline").eval_team == "baseline"
 
 
 def test_critic_warmup_leaves_the_actor_alone(tmp_path) -> None:
