@@ -93,9 +93,12 @@ def test_a_refereed_match_end_to_end(tmp_path) -> None:
     follows it: its score, its restarts, and the HALT at the end of the half."""
     address, referee = loopback_vision_address(), loopback_referee_address()
     ports = [tmp_path / "blue_0", tmp_path / "blue_1", None, None]
-    seconds = 8.0
+    # The half is 5 s of match time; the team server plays 12 s from when all have spoken,
+    # so the half's HALT reaches it even if the simulated field falls seconds behind on a
+    # loaded machine.
+    seconds = 12.0
     field = SimulatedField(ports, address=address, seed=0, game_controller=referee,
-                           rules=MatchRules(first_kickoff="blue", duration_s=seconds - 3))
+                           rules=MatchRules(first_kickoff="blue", duration_s=5.0))
     with field:
         field.start()
         result = team_server.main([
