@@ -45,7 +45,8 @@ def test_bad_settings_fail_at_construction_naming_them(bad, match) -> None:
 BAD_VALUE = {
     "algorithm": "DQN", "total_steps": 0, "n_envs": "4", "seed": -1, "vision": "x-ray",
     "match_s": 0.0, "relative_targets": "yes", "relative_reach": 0.0, "decision_ticks": 0,
-    "goal_ends_episode": 1, "eval_opponent": "nobody", "opponent": "nobody", "curriculum": [[10, "nobody"]], "league_every": -5,
+    "goal_ends_episode": 1, "eval_opponent": "nobody", "opponent": "nobody",
+    "curriculum": [[10, "nobody"]], "league_every": -5,
     "league_size": 0, "league_share": 1.5, "prior": "champion", "residual_scale": [0.1] * 5,
     "critic_warmup_rollouts": 1.5, "imitation_matches": -1, "imitation_epochs": True,
     "reward": {"goal": "ten"}, "net_arch": [64, 0], "log_std_init": float("nan"),
