@@ -191,13 +191,16 @@ class Opponents(BaseCallback):
 class Evaluation(BaseCallback):
     """Every ``every`` steps: ``evaluate`` the policy (saved as ``out/latest.zip``), log it,
     keep the history in ``out/evaluations.json`` and the best as ``out/best.zip``. A resumed
-    run keeps its own history up to ``start_step`` (what came after is played again)."""
+    run keeps its own history up to ``start_step`` (what came after is played again).
+    ``opponent`` names whom ``evaluate`` plays, for the log (``eval_vs_<opponent>/...``)."""
 
     def __init__(self, evaluate: Callable[[Path], Any], *, every: int, out: Path,
                  start_step: int, save: Save,
-                 write_json: Callable[[Path, object], None]) -> None:
+                 write_json: Callable[[Path, object], None], opponent: str = "baseline") -> None:
         super().__init__()
         self.evaluate, self.every, self.out = evaluate, every, Path(out)
+        # a policy file is named by its stem in the log's tag
+        self.opponent = Path(opponent).stem if opponent.endswith(".zip") else opponent
         self.save, self.write_json = save, write_json
         self.next_eval = _next_multiple(start_step, every)
         self.best = -math.inf
@@ -218,7 +221,8 @@ class Evaluation(BaseCallback):
         self.next_eval += self.every
         summary = self.evaluate(self.save(self.model, self.out / "latest.zip"))
         overall = summary.overall
-        row = {"step": int(self.num_timesteps), "score_rate": overall.score_rate,
+        row = {"step": int(self.num_timesteps), "opponent": self.opponent,
+               "score_rate": overall.score_rate,
                "win_rate": overall.win_rate, "goals_for": overall.goals_for_per_match,
                "goals_against": overall.goals_against_per_match,
                "score_interval": list(summary.score_interval),
@@ -226,7 +230,7 @@ class Evaluation(BaseCallback):
         self.history.append(row)
         self.write_json(self.out / "evaluations.json", self.history)
         for key in ("score_rate", "win_rate", "goals_for", "goals_against"):
-            self.logger.record(f"eval_vs_baseline/{key}", row[key])
+            self.logger.record(f"eval_vs_{self.opponent}/{key}", row[key])
         if overall.score_rate > self.best:
             self.best = overall.score_rate
             self.save(self.model, self.out / "best.zip")

@@ -448,7 +448,8 @@ def make_callbacks(config: TrainConfig, out: Path, start_step: int = 0) -> list:
     if config.eval_every:
         callbacks.append(cb.Evaluation(
             lambda path: evaluate_policy(path, config), every=config.eval_every, out=out,
-            start_step=start_step, save=save, write_json=_write_json))
+            start_step=start_step, save=save, write_json=_write_json,
+            opponent=config.eval_team))
     if config.checkpoint_every:
         callbacks.append(cb.Checkpoints(lambda model: save_checkpoint(model, config, out),
                                         every=config.checkpoint_every, start_step=start_step))

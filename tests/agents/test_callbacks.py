@@ -129,7 +129,7 @@ def test_evaluation_keeps_history_and_the_best(tmp_path) -> None:
         [{"step": 100, "score_rate": 0.2}, {"step": 300, "score_rate": 0.9}]))
     model = FakeModel()
     callback = cb.Evaluation(evaluate, every=100, out=tmp_path, start_step=200, save=save,
-                             write_json=write_json)
+                             write_json=write_json, opponent="still")
     assert callback.history == [{"step": 100, "score_rate": 0.2}]  # after 200: played again
     assert callback.next_eval == 300
     _start(callback, model)
@@ -140,7 +140,8 @@ def test_evaluation_keeps_history_and_the_best(tmp_path) -> None:
     assert [h["step"] for h in history] == [100, 300, 400, 500]
     assert [h["score_rate"] for h in history[1:]] == [0.4, 0.7, 0.5]
     assert saved == ["latest.zip", "best.zip", "latest.zip", "best.zip", "latest.zip"]
-    assert model.logger.name_to_value["eval_vs_baseline/score_rate"] == 0.5
+    assert model.logger.name_to_value["eval_vs_still/score_rate"] == 0.5  # whom it played
+    assert history[-1]["opponent"] == "still"
 
 
 def test_checkpoints_once_per_interval_crossed() -> None:
