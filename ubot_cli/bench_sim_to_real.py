@@ -33,19 +33,17 @@ from ubot_env.params import RobotParams
 from ubot_env.sysid import experiment, loop, robot_file
 
 WITHIN = 0.05  # the issue's: calibrated-model gains within 5 % of true-model gains
-# The fit starts this far from the design (as ubot_cli.bench_sysid: the hidden robots'
-# friction, backlash and body inertia are the design's, so a fit started there would start
-# at the truth).
-START_OFF = {"P_K": 1.05, "P_R": 0.9, "P_COULOMB": 1.3, "P_INERTIA": 1.2, "P_BACKLASH": 0.7}
 MODELS = ("calibrated", "true", "default")
 
 
-def bench_robot(index: int, vision: str, trials: int, out: Path) -> dict:
-    """The loop on hidden robot ``index``; a JSON-able report."""
+def bench_robot(index: int, vision: str, trials: int, out: Path,
+                design_tuned: loop.TunedGains) -> dict:
+    """The loop on hidden robot ``index``; a JSON-able report. ``design_tuned``: the
+    search on the design, the same for every robot (searched once)."""
     design = RobotParams()
     hidden = experiment.hidden_robot(index, design)
     wall = time.perf_counter()
-    calibrated, info = loop.identify(hidden, index, design, vision, START_OFF)
+    calibrated, info = loop.identify(hidden, index, design, vision, loop.START_OFF)
     files = {"calibrated": out / f"robot_{index}.json",
              "true": out / f"robot_{index}_truth.json"}
     cli.write_atomically(files["calibrated"], robot_file.robot_file_text(calibrated))
@@ -54,7 +52,7 @@ def bench_robot(index: int, vision: str, trials: int, out: Path) -> dict:
     defaults = {name: FirmwareConfig().gains.of(name) for name in ("w1", "w2", "w3")}
     report["untuned"] = loop.score_on_robot(hidden, defaults, vision)
     for model in MODELS:
-        tuned = loop.tune(files.get(model), vision, trials)
+        tuned = design_tuned if model == "default" else loop.tune(files[model], vision, trials)
         report["models"][model] = {
             "gains": loop.gains_json(tuned.gains)["w1"],
             "model_cost": tuned.model_cost,
@@ -130,9 +128,10 @@ def main(argv: list[str] | None = None) -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     n = args.robots
+    design_tuned = loop.tune(None, args.vision, args.trials)
     with ProcessPoolExecutor(args.jobs) as pool:
         robots = list(pool.map(bench_robot, range(n), [args.vision] * n, [args.trials] * n,
-                               [args.out] * n))
+                               [args.out] * n, [design_tuned] * n))
     summary = summarise(robots)
     summary["wall_s"] = time.perf_counter() - start
     summary["trials_per_search"] = args.trials

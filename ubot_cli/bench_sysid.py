@@ -24,8 +24,8 @@ import numpy as np
 
 from ubot_cli import cli
 from ubot_env.params import RobotParams
-from ubot_env.sysid import drive_model as dm
 from ubot_env.sysid import experiment, fit, robot_file, validation
+from ubot_env.sysid.loop import START_OFF, identify
 from ubot_env.vision import vision_profile
 
 TOLERANCE = 0.10  # relative, the issue's ±10 %
@@ -38,9 +38,7 @@ NOT_SCORED = ("actuation_delay", "link_latency", "vision_latency")
 PLANT = ("motor_resistance_1", "motor_resistance_2", "motor_resistance_3", "back_emf_1",
          "back_emf_2", "back_emf_3", "coulomb_friction", "backlash", "body_inertia",
          "wheel_radius_1", "wheel_radius_2", "wheel_radius_3")
-# The fit starts this far from the design (the hidden robots' friction, backlash and body
-# inertia are the design's: a fit started there would start at the truth).
-START_OFF = {"P_K": 1.05, "P_R": 0.9, "P_COULOMB": 1.3, "P_INERTIA": 1.2, "P_BACKLASH": 0.7}
+
 
 
 def _score(name: str, value: float, truth: float) -> dict:
@@ -56,22 +54,12 @@ def bench_robot(index: int, vision: str) -> dict:
     truth = fit.truth_values(hidden)
     profile = vision_profile(vision)
     truth["vision_latency"] = (profile.latency_ms + profile.jitter_ms / 2) / 1000
-    arena, runner = experiment.sim_robot(hidden, seed=1000 + index, vision=vision)
-    start_ms = arena.time_ms
-    record = runner.run(experiment.CALIBRATION_PLAN)
-    on_robot_s = (arena.time_ms - start_ms) / 1000
+    calibrated, found = identify(hidden, index, design, vision, START_OFF)
+    arena, record, result, fit_s = found["arena"], found["record"], found["fit"], found["fit_s"]
+    on_robot_s = found["on_robot_s"]
     xy = np.array([(v[2], v[3]) for v in record.vision])
     floor = (float(np.ptp(xy[:, 0])) + 2 * design.radius, float(np.ptp(xy[:, 1]))
              + 2 * design.radius)
-    wall = time.perf_counter()
-    start = dm.params_for(design)
-    for name, factor in START_OFF.items():
-        column = getattr(dm, name)
-        width = 3 if name in ("P_K", "P_R") else 1
-        start[column:column + width] *= factor
-    result = fit.fit_record(record, design, start=start)
-    fit_s = time.perf_counter() - wall
-    calibrated = fit.calibrated_robot(result, design)
     # The robot file must carry it exactly.
     back = robot_file.robot_from_dict(json.loads(robot_file.robot_file_text(calibrated)))
     assert back == calibrated, "robot file round trip"

@@ -41,6 +41,10 @@ TUNE_SEEDS = (0, 1)  # episodes per trial (vision noise, link jitter, boot timin
 CHECK_SEEDS = (100, 101, 102, 103, 104)  # fresh episodes for the score on the robot
 TRIALS = 40  # per search, the defaults' trial included
 SAMPLER_SEED = 7
+# Where the benchmarks start a fit: this far from the design, as factors on the drive model's
+# parameters (the hidden robots' friction, backlash and body inertia are the design's, so a
+# fit started at the design would start at the truth).
+START_OFF = {"P_K": 1.05, "P_R": 0.9, "P_COULOMB": 1.3, "P_INERTIA": 1.2, "P_BACKLASH": 0.7}
 
 
 def exact(robot: RobotParams) -> RobotParams:
@@ -51,7 +55,10 @@ def exact(robot: RobotParams) -> RobotParams:
 def identify(hidden: RobotParams, index: int, design: RobotParams, vision: str,
              start_off: Mapping[str, float] | None = None) -> tuple[RobotParams, dict]:
     """Calibrate ``hidden`` over its link and vision, as ``ubot-calibrate --sim-random``
-    does: the calibrated robot (built exactly) and the experiment's figures."""
+    does: the calibrated robot (built exactly) and what it took (``on_robot_s``, the
+    ``arena``, its ``record``, the ``fit`` and the fit's wall time ``fit_s``)."""
+    import time
+
     from ubot_env.sysid import drive_model as dm
     from ubot_env.sysid import experiment, fit
 
@@ -63,9 +70,11 @@ def identify(hidden: RobotParams, index: int, design: RobotParams, vision: str,
         column = getattr(dm, name)
         width = 3 if name in ("P_K", "P_R") else 1
         start[column:column + width] *= factor
+    wall = time.perf_counter()
     result = fit.fit_record(record, design, start=start)
     return fit.calibrated_robot(result, design), {
-        "on_robot_s": (arena.time_ms - start_ms) / 1000, "record": record, "fit": result}
+        "on_robot_s": (arena.time_ms - start_ms) / 1000, "arena": arena, "record": record,
+        "fit": result, "fit_s": time.perf_counter() - wall}
 
 
 @dataclass
