@@ -10,6 +10,7 @@ Both team servers of this project are built from these parts: the simulated one 
 - :mod:`.observation`: the vision tracker, the observation vector, the action codec.
 - :mod:`.team_frame`: the teams and their frames (each team attacks +x in its own).
 - :mod:`.field`: the field's lines as a team server knows them (``FieldLayout``).
+- :mod:`.formation`: the kick-off formations (the simulated referee's and a field's alike).
 - :mod:`.vision`: ``VisionFrame``, one camera frame as a team server receives it.
 - :mod:`.tuning_session`, :mod:`.tuning_features`: PID tuning experiments over a link and
   what they measure.
