@@ -68,7 +68,10 @@ ALGORITHMS = ("PPO", "A2C", "SAC", "TD3")
 ON_POLICY = ("PPO", "A2C")
 # What the model was built with: a resumed run cannot change these.
 FIXED_BY_THE_MODEL = ("algorithm", "net_arch", "log_std_init", "prior", "residual_scale",
-                      "imitation_matches", "imitation_epochs")
+                      "imitation_matches", "imitation_epochs", "imitation_rounds",
+                      "imitation_round_matches", "imitation_beta", "features", "activation")
+FEATURES = ("plain", "ego")  # what the layers see: the scaled observation, or it + EgoFeatures
+ACTIVATIONS = ("tanh", "relu")
 
 
 def team_problem(spec: object) -> str | None:
@@ -118,10 +121,18 @@ class TrainConfig:
     # or a clone: before RL, fit the actor to the baseline's decisions in this many matches
     imitation_matches: int = 0
     imitation_epochs: int = 20
+    # then DAgger: rounds that play the clone (the baseline driving a share imitation_beta of
+    # the decisions, halved each round) while a shadow baseline labels what it met, and refit
+    imitation_rounds: int = 0
+    imitation_round_matches: int = 20
+    imitation_beta: float = 0.5
     # reward weights, RewardWeights' field names
     reward: dict = field(default_factory=dict)
     # the network and the algorithm
     net_arch: list = field(default_factory=lambda: [256, 256])
+    # "ego": robot-centred features (agents.ego_features) computed in front of the layers
+    features: str = "plain"
+    activation: str = "tanh"
     log_std_init: float = -1.0
     learning_rate: float = 3e-4
     n_steps: int = 512  # per robot per rollout (on-policy)
@@ -153,8 +164,17 @@ class TrainConfig:
                      "update_threads"):
             require_int(self, name, 1)
         for name in ("seed", "eval_every", "checkpoint_every", "league_every",
-                     "critic_warmup_rollouts", "imitation_matches", "imitation_epochs"):
+                     "critic_warmup_rollouts", "imitation_matches", "imitation_epochs",
+                     "imitation_rounds"):
             require_int(self, name, 0)
+        require_int(self, "imitation_round_matches", 1)
+        require_range(self, "imitation_beta", 0.0, 1.0)
+        require(self, "imitation_rounds", not self.imitation_rounds or self.imitation_matches,
+                "needs imitation_matches > 0 (DAgger refines a clone)")
+        require(self, "features", self.features in FEATURES,
+                f"must be one of {', '.join(FEATURES)}")
+        require(self, "activation", self.activation in ACTIVATIONS,
+                f"must be one of {', '.join(ACTIVATIONS)}")
         require(self, "vision", isinstance(self.vision, str) and self.vision in VISION_PROFILES,
                 f"must be one of {', '.join(sorted(VISION_PROFILES))}")
         require_positive(self, "match_s", "learning_rate", "clip_range", "max_grad_norm",
@@ -292,7 +312,7 @@ def _numbers(values: object, count: int) -> bool:
 # --- the run folder ------------------------------------------------------------------------
 # What a run writes into its folder; --overwrite removes these (and nothing else).
 RUN_OUTPUTS = ("config.json", "run.json", "summary.json", "evaluations.json",
-               "imitation.json", "latest.zip", "best.zip", "final.zip", "checkpoints",
+               "imitation.json", "imitation", "latest.zip", "best.zip", "final.zip", "checkpoints",
                "league", "tb")
 CHECKPOINT = re.compile(r"model_(\d+)_steps\.zip")
 
@@ -463,17 +483,74 @@ def save_checkpoint(model: Any, config: TrainConfig, out: Path) -> Path:
                                   **config.policy_info(), steps=step)
 
 
-def clone_baseline(model: Any, config: TrainConfig, out: Path) -> dict:
-    """Behaviour cloning before RL: the actor fitted to the baseline's decisions."""
-    from agents.imitation import clone_into, collect_demonstrations
+def _say(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
 
-    demos = collect_demonstrations(config.imitation_matches, seed=config.seed + 100_000,
-                                   duration_s=config.match_s, workers=config.eval_workers,
-                                   vision=config.vision)
-    losses = clone_into(model.policy, demos, epochs=config.imitation_epochs, seed=config.seed)
-    report = {"samples": len(demos), **losses}
+
+def clone_baseline(model: Any, config: TrainConfig, out: Path) -> dict:
+    """Behaviour cloning before RL: the actor fitted to the baseline's decisions in
+    ``imitation_matches`` matches, then ``imitation_rounds`` DAgger rounds (each plays the
+    clone so far, saved as ``imitation/round_<k>.zip``, with the baseline labelling the
+    states it reached, and refits on everything). With evaluations on, each round's clone
+    is evaluated first; ``imitation.json`` has the losses and scores round by round."""
+    from agents.imitation import Demonstrations, clone_into, collect_demonstrations
+
+    env_kwargs = {"vision": config.vision, "relative_targets": config.relative_targets,
+                  "relative_reach": config.relative_reach,
+                  "decision_ticks": config.decision_ticks}
+
+    def fit(demos: Demonstrations, label: str) -> dict:
+        start = time.perf_counter()
+
+        def progress(epoch: int, epochs: int, train: float, val: float) -> None:
+            if epoch == epochs or epoch % 5 == 0:
+                _say(f"imitation {label}: epoch {epoch}/{epochs}, mse {train:.5f} "
+                     f"(held out {val:.5f}), {time.perf_counter() - start:.0f} s")
+
+        return clone_into(model.policy, demos, epochs=config.imitation_epochs,
+                          seed=config.seed, progress=progress)
+
+    def collect(matches: int, seed: int, **kwargs: Any) -> Demonstrations:
+        start = time.perf_counter()
+        demos = collect_demonstrations(matches, seed=seed, duration_s=config.match_s,
+                                       workers=config.eval_workers, **kwargs, **env_kwargs)
+        _say(f"imitation: {len(demos):,} samples from {matches} matches in "
+             f"{time.perf_counter() - start:.0f} s")
+        return demos
+
+    demos = collect(config.imitation_matches, config.seed + 100_000)
+    report: dict = {"samples": len(demos), **fit(demos, "round 0"), "rounds": []}
     _write_json(out / "imitation.json", report)
+    for k in range(config.imitation_rounds):
+        path = save_policy_atomically(model, _ensure_dir(out / "imitation") / f"round_{k}.zip",
+                                      **config.policy_info())
+        entry: dict = {"round": k, "policy": str(path)}
+        if config.eval_every:
+            entry["evaluation"] = summary_row(evaluate_policy(path, config))
+            _say(f"imitation round {k} against {config.eval_team}: {entry['evaluation']}")
+        beta = config.imitation_beta * 0.5 ** k
+        more = collect(config.imitation_round_matches, config.seed + 200_000 + 1000 * k,
+                       learner=str(path), beta=beta)
+        demos = Demonstrations.concatenate([demos, more])
+        entry.update(beta=beta, samples=len(demos), **fit(demos, f"round {k + 1}"))
+        report["rounds"].append(entry)
+        report["samples"] = len(demos)
+        _write_json(out / "imitation.json", report)
     return report
+
+
+def summary_row(summary: Any) -> dict:
+    """An ``EvaluationSummary`` as the JSON row the run's files hold."""
+    overall = summary.overall
+    return {"score_rate": overall.score_rate, "win_rate": overall.win_rate,
+            "goals_for": overall.goals_for_per_match,
+            "goals_against": overall.goals_against_per_match,
+            "score_interval": list(summary.score_interval)}
+
+
+def _ensure_dir(path: Path) -> Path:
+    path.mkdir(parents=True, exist_ok=True)
+    return path
 
 
 def evaluate_policy(path: str | Path, config: TrainConfig):
@@ -504,18 +581,37 @@ def algorithm_kwargs(config: TrainConfig) -> dict:
     return kwargs
 
 
+def policy_kwargs_of(config: TrainConfig) -> dict:
+    """The SB3 policy's settings: its layers, activation, features extractor, start noise."""
+    import torch
+
+    kwargs: dict = {"activation_fn": {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[
+        config.activation]}
+    if config.algorithm in ON_POLICY:
+        kwargs.update(net_arch={"pi": list(config.net_arch), "vf": list(config.net_arch)},
+                      log_std_init=config.log_std_init)
+    else:
+        kwargs["net_arch"] = list(config.net_arch)
+    if config.features == "ego":
+        from agents.ego_features import EgoFeatures
+        from agents.residual import ObservationScaler
+        from ubot_env.params import FieldParams
+
+        field = FieldParams()
+        kwargs.update(features_extractor_class=EgoFeatures, features_extractor_kwargs={
+            "scale": [float(v) for v in ObservationScaler(field).scale],
+            "half_length": field.half_length})
+    return kwargs
+
+
 def build_model(config: TrainConfig, env: Any, tensorboard: str | None):
     import stable_baselines3 as sb3
     import torch
 
     cls = getattr(sb3, config.algorithm)
-    if config.algorithm in ON_POLICY:
-        policy_kwargs = {"net_arch": {"pi": list(config.net_arch), "vf": list(config.net_arch)},
-                         "log_std_init": config.log_std_init, "activation_fn": torch.nn.Tanh}
-    else:
-        policy_kwargs = {"net_arch": list(config.net_arch)}
-    model = cls("MlpPolicy", env, policy_kwargs=policy_kwargs, seed=config.seed, device="cpu",
-                tensorboard_log=tensorboard, verbose=0, **algorithm_kwargs(config))
+    model = cls("MlpPolicy", env, policy_kwargs=policy_kwargs_of(config), seed=config.seed,
+                device="cpu", tensorboard_log=tensorboard, verbose=0,
+                **algorithm_kwargs(config))
     if config.prior is not None and config.algorithm in ON_POLICY:
         # A residual starts at zero: step 0 plays the prior exactly (plus exploration noise).
         with torch.no_grad():

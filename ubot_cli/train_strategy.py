@@ -58,7 +58,7 @@ def _setting(text: str) -> tuple[str, object]:
 
 # The configs that ship in agents/configs/, by name: ``--config residual_ppo``.
 SHIPPED_CONFIGS = {name: shipped_file("agents", f"configs/{name}.toml")
-                   for name in ("residual_ppo",)}
+                   for name in ("residual_ppo", "pure_ppo")}
 
 
 def build_parser() -> cli.ArgumentParser:

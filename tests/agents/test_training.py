@@ -35,6 +35,7 @@ TINY = dict(n_envs=2, n_steps=64, batch_size=128, n_epochs=1, match_s=2.0, eval_
     ({"curriculum": [["still", 100]]}, "curriculum"),
     ({"batch_size": 10_000}, "batch_size"),
     ({"imitation_matches": 2, "prior": "baseline"}, "imitation"),
+    ({"imitation_rounds": 2}, "imitation_matches"),
 ])
 def test_bad_settings_fail_at_construction_naming_them(bad, match) -> None:
     with pytest.raises(ValueError, match=match):
@@ -49,6 +50,8 @@ BAD_VALUE = {
     "curriculum": [[10, "nobody"]], "league_every": -5,
     "league_size": 0, "league_share": 1.5, "prior": "champion", "residual_scale": [0.1] * 5,
     "critic_warmup_rollouts": 1.5, "imitation_matches": -1, "imitation_epochs": True,
+    "imitation_rounds": 2, "imitation_round_matches": 0, "imitation_beta": 1.5,
+    "features": "vision", "activation": "gelu",
     "reward": {"goal": "ten"}, "net_arch": [64, 0], "log_std_init": float("nan"),
     "learning_rate": -1e-3, "n_steps": 0, "batch_size": 0, "n_epochs": 0, "gamma": 0.0,
     "gae_lambda": 1.01, "clip_range": 0, "ent_coef": -0.1, "vf_coef": float("inf"),
@@ -240,6 +243,41 @@ def test_dagger_labels_the_learners_states(tmp_path) -> None:
     assert len(demos) == 4 * 20
     with pytest.raises(ValueError, match="beta"):
         collect_demonstrations(1, beta=2.0)
+
+
+def test_a_pure_recipe_clones_with_dagger_on_ego_features_and_plays(tmp_path) -> None:
+    # The pure recipe's path in small: relative targets, robot-centred features, ReLU, a
+    # clone of the baseline refined by a DAgger round, evaluated, then PPO; it plays.
+    config = TrainConfig(total_steps=256, relative_targets=True, relative_reach=1.5,
+                         features="ego", activation="relu", imitation_matches=1,
+                         imitation_epochs=2, imitation_rounds=1, imitation_round_matches=1,
+                         eval_matches=1, eval_workers=1,
+                         **{**TINY, "eval_every": 100_000, "match_s": 3.0})
+    out = tmp_path / "run"
+    train(config, out, progress_bar=False)
+    report = json.loads((out / "imitation.json").read_text())
+    assert report["samples"] == 2 * 4 * 30 and len(report["rounds"]) == 1
+    assert report["rounds"][0]["evaluation"]["score_rate"] >= 0.0
+    assert (out / "imitation" / "round_0.zip").is_file()
+    model = load_model(out / "final.zip")
+    from agents.ego_features import EgoFeatures
+
+    assert isinstance(model.policy.features_extractor, EgoFeatures)
+    assert isinstance(model.policy.mlp_extractor.policy_net[1], torch.nn.ReLU)
+    env = UbotSoccer2v2(relative_targets=True, relative_reach=1.5,
+                        rules=MatchRules(duration_s=1.0))
+    result = play_match(env, make_team(str(out / "final.zip")), make_team("baseline"), seed=3)
+    assert result is not None
+
+
+def test_imitation_labels_are_read_as_the_policy_reads_its_actions() -> None:
+    # With relative targets, the baseline's labels are offsets from the robot's own pose.
+    absolute = collect_demonstrations(1, seed=4, duration_s=1.0, workers=1)
+    relative = collect_demonstrations(1, seed=4, duration_s=1.0, workers=1,
+                                      relative_targets=True, relative_reach=1.5)
+    np.testing.assert_array_equal(absolute.observations[:4], relative.observations[:4])
+    assert not np.allclose(absolute.actions[:, :2], relative.actions[:, :2])
+    np.testing.assert_array_equal(absolute.actions[:, 3:], relative.actions[:, 3:])
 
 
 def test_train_strategy_script_runs_from_flags_and_a_file(tmp_path) -> None:
