@@ -37,7 +37,7 @@ import numpy as np
 
 from agents.evaluation import EvaluationSummary, MatchRecord, colour_of_a, seed_of, summarise
 from agents.registry import TEAM_NAMES, make_team
-from agents.team import TeamPolicy, play_match
+from agents.team import TeamPolicy, codec_wish, play_match
 from ubot_env.params import WorldParams
 from ubot_env.referee import TEAMS, MatchRules
 from ubot_env.soccer import UbotSoccer2v2
@@ -99,31 +99,39 @@ def policy_label(spec: str) -> str:
 
 
 def match_env_settings(*teams: object) -> dict:
-    """The ``UbotSoccer2v2`` settings the teams need to play as they were made to.
+    """The ``UbotSoccer2v2`` settings the teams (blue first, then yellow) need to play as
+    they were made to.
 
     A learned policy carries them in its ``info`` (read from its file): how its
     actions are read (``relative_targets``, ``relative_reach``) and how often it
-    decides (``decision_s``, as firmware ticks). Scripted teams need nothing.
-    Two teams that need different values cannot share a match: ValueError.
+    decides (``decision_s``, as firmware ticks); scripted teams read absolute targets.
+    Where the two teams read their actions differently, the settings are per team
+    (``{"blue": ..., "yellow": ...}``). Two teams that decide at different periods
+    cannot share a match: ValueError.
     """
     tick_s = WorldParams().timing.tick_ms / 1000.0
     settings: dict = {}
     for team in teams:
         info = getattr(team, "info", None)
-        if not isinstance(info, dict):
+        if not isinstance(info, dict) or info.get("decision_s") is None:
             continue
-        wanted = {key: info[key] for key in ("relative_targets", "relative_reach")
-                  if info.get(key) is not None}
-        if info.get("decision_s") is not None:
-            ticks = round(info["decision_s"] / tick_s)
-            if ticks < 1 or abs(ticks * tick_s - info["decision_s"]) > 1e-9:
-                raise ValueError(f"{team!r} decides every {info['decision_s']} s, not a whole "
-                                 f"number of {tick_s} s ticks")
-            wanted["decision_ticks"] = ticks
-        for key, value in wanted.items():
-            if settings.setdefault(key, value) != value:
-                raise ValueError(f"the two teams need different {key}: {settings[key]!r} and "
-                                 f"{value!r} ({team!r})")
+        ticks = round(info["decision_s"] / tick_s)
+        if ticks < 1 or abs(ticks * tick_s - info["decision_s"]) > 1e-9:
+            raise ValueError(f"{team!r} decides every {info['decision_s']} s, not a whole "
+                             f"number of {tick_s} s ticks")
+        if settings.setdefault("decision_ticks", ticks) != ticks:
+            raise ValueError(f"the two teams need different decision_ticks: "
+                             f"{settings['decision_ticks']!r} and {ticks!r} ({team!r})")
+    wishes = [codec_wish(team) for team in teams]
+    if len(set(wishes)) == 1:
+        relative, reach = wishes[0]
+        if relative:
+            settings.update(relative_targets=True, relative_reach=reach)
+    elif len(teams) == 2:
+        settings["relative_targets"] = dict(zip(TEAMS, (w[0] for w in wishes), strict=True))
+        settings["relative_reach"] = dict(zip(TEAMS, (w[1] for w in wishes), strict=True))
+    else:
+        raise ValueError(f"match_env_settings takes a match's two teams (got {len(teams)})")
     return settings
 
 
@@ -204,7 +212,7 @@ def _play_and_render(config: EvaluationConfig, index: int,
     _limit_torch_threads()  # a policy file just loaded torch: the workers share the cores
     blue, yellow = (a, b) if colour == "blue" else (b, a)
     env = UbotSoccer2v2(rules=MatchRules(duration_s=config.duration_s), vision=config.vision,
-                        **match_env_settings(a, b),
+                        **match_env_settings(blue, yellow),
                         **({"robots": config.robot} if config.robot else {}),
                         **({"pixels_per_metre": gif.pixels_per_metre} if gif else {}))
     frames: list[np.ndarray] = []

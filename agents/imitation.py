@@ -10,7 +10,9 @@ reinforcement learning from there; e.g. AlphaStar) is used here:
    policy file it records DAgger-style: the learner's team is driven by the
    learner (or, with probability ``beta``, by the baseline) while a shadow
    baseline labels every state the learner reached, so the clone also learns
-   what to do where its own mistakes take it.
+   what to do where its own mistakes take it. The labels are in the learner's
+   action codec (``relative_targets``); the baseline itself always plays with
+   absolute targets, as it does when the clone is evaluated against it.
 2. :func:`clone_into` fits an SB3 actor-critic policy's mean action to those
    labels (mean squared error over the scaled observation), leaving its
    exploration noise to be set by the caller.
@@ -21,6 +23,7 @@ nothing the baseline did not.
 
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing as mp
 from dataclasses import dataclass
 from typing import Any
@@ -31,6 +34,7 @@ from agents.baseline import BaselineTeam
 from agents.registry import make_team
 from agents.residual import ObservationScaler
 from agents.team import TeamSpec
+from teamserver.observation import ActionCodec
 from ubot_env.referee import MatchRules
 from ubot_env.soccer import UbotSoccer2v2
 
@@ -64,16 +68,31 @@ def _one_match(job: tuple[int, str | None, float, float, dict]) -> Demonstration
     from agents.training_env import _one_thread
 
     _one_thread()
-    env = UbotSoccer2v2(rules=MatchRules(duration_s=duration_s), **env_kwargs)
+    # The labels are in the learner's codec (env_kwargs' relative_targets, relative_reach);
+    # a baseline plays with its own, absolute targets, as it does in the matches the
+    # learner is evaluated in (teams read their actions per team).
+    label_codec = (bool(env_kwargs.get("relative_targets", False)),
+                   float(env_kwargs.get("relative_reach", 1.0)))
+    env = UbotSoccer2v2(rules=MatchRules(duration_s=duration_s),
+                        **{**env_kwargs, "relative_targets": False, "relative_reach": 1.0})
     rng = np.random.default_rng(seed)
     observations, _ = env.reset(seed=seed)
     scaler = ObservationScaler(env.field)
+    labeller_codec = ActionCodec(env.field, *label_codec)
     # The learner (if any) plays one colour, drawn per match; the baseline the other. A
-    # baseline instance also shadows the learner's team to label its states.
+    # baseline instance labels every robot's states in the learner's codec; where a team's
+    # own codec differs, another one (seeded the same) plays it.
     learner_team = ("blue", "yellow")[int(rng.integers(2))] if learner else None
-    teachers = {team: BaselineTeam() for team in ("blue", "yellow")}
-    for k, (team, teacher) in enumerate(teachers.items()):
-        teacher.reset(TeamSpec.of(env, team), seed * 2 + k)
+    labellers, actors = {}, {}
+    for k, team in enumerate(("blue", "yellow")):
+        if team == learner_team:
+            env.set_codec(team, *label_codec)
+        spec = TeamSpec.of(env, team)
+        labellers[team] = BaselineTeam()
+        labellers[team].reset(dataclasses.replace(spec, codec=labeller_codec), seed * 2 + k)
+        if spec.codec != labeller_codec:
+            actors[team] = BaselineTeam()
+            actors[team].reset(spec, seed * 2 + k)
     player = None
     if learner:
         player = make_team(learner)
@@ -81,14 +100,16 @@ def _one_match(job: tuple[int, str | None, float, float, dict]) -> Demonstration
     obs_rows, act_rows = [], []
     while env.agents:
         actions = {}
-        for team, teacher in teachers.items():
+        for team, labeller in labellers.items():
             mine = {a: o for a, o in observations.items() if a.startswith(team)}
-            labels = teacher.act(mine)
+            labels = labeller.act(mine)
             for agent in sorted(mine):
                 obs_rows.append(scaler(mine[agent]))
                 act_rows.append(np.asarray(labels[agent], np.float32))
             if team == learner_team and rng.random() >= beta:
                 labels = player.act(mine)
+            elif team in actors:
+                labels = actors[team].act(mine)
             actions.update(labels)
         observations, *_ = env.step(actions)
     env.close()

@@ -41,10 +41,20 @@ class TeamSpec:
             raise ValueError(f"team must be one of {TEAMS} (got {team!r})")
         world = env.arena.world
         first = TEAMS.index(team) * 2
-        return cls(team, (f"{team}_0", f"{team}_1"), env.codec, env.field,
+        return cls(team, (f"{team}_0", f"{team}_1"), env.codec_of(team), env.field,
                    env.decision_ms / 1000.0,
                    (world.robot_params[first], world.robot_params[first + 1]),
                    world.params.ball)
+
+
+def codec_wish(team: object) -> tuple[bool, float]:
+    """How ``team`` wants its actions read: (relative targets?, their reach in m). A learned
+    policy says so in its file's ``info``; a scripted team reads absolute targets (its
+    own commands are absolute: an offset would only clip them)."""
+    info = getattr(team, "info", None)
+    if not isinstance(info, dict) or not info.get("relative_targets"):
+        return False, 1.0
+    return True, float(info.get("relative_reach") or 1.0)
 
 
 @runtime_checkable

@@ -44,7 +44,7 @@ from agents.residual import (  # noqa: F401 (re-exported)
     ObservationScaler,
     ResidualPrior,
 )
-from agents.team import TeamPolicy, TeamSpec
+from agents.team import TeamPolicy, TeamSpec, codec_wish
 from ubot_env.referee import TEAMS, other_team
 from ubot_env.rewards import REWARD_TERMS
 from ubot_env.soccer import UbotSoccer2v2
@@ -129,6 +129,9 @@ class TeamEnv(gymnasium.Env):
         self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (rows, ACTION_SIZE),
                                                  dtype=np.float32)
         self.team = TEAMS[0]
+        # how the learner's actions are read (env_kwargs'); the opponent's, its own way
+        codec = self.match.codec_of(TEAMS[0])
+        self._learner_codec = (codec.relative, codec.reach or 1.0)
         self._observations: dict[str, np.ndarray] = {}
 
     # --- the learning team's view ----------------------------------------------------------
@@ -179,7 +182,10 @@ class TeamEnv(gymnasium.Env):
         else:
             self.team = self.team_choice
         opponent_seed = int(self.np_random.integers(2**31))
+        for team in self.learning_teams:
+            self.match.set_codec(team, *self._learner_codec)
         if self.opponent is not None:
+            self.match.set_codec(self.opponent_team, *codec_wish(self.opponent))
             self.opponent.reset(TeamSpec.of(self.match, self.opponent_team), opponent_seed)
         if self.residuals:
             self.residuals[0].reset(TeamSpec.of(self.match, self.team),

@@ -322,9 +322,26 @@ class ActionCodec:
     def __init__(self, field: FieldLayout, relative: bool = False, reach: float = 1.0) -> None:
         if not reach > 0:
             raise ValueError(f"ActionCodec reach must be > 0 (got {reach!r})")
-        self.relative = relative
+        if not isinstance(relative, bool | np.bool_):
+            raise ValueError(f"ActionCodec relative must be true or false (got {relative!r})")
+        self.relative = bool(relative)
+        self.reach = float(reach) if relative else None  # m; None for absolute targets
         self.scale_x = reach if relative else field.half_length
         self.scale_y = reach if relative else field.half_width
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, ActionCodec):
+            return NotImplemented
+        return (self.relative, self.scale_x, self.scale_y) == (other.relative, other.scale_x,
+                                                               other.scale_y)
+
+    def __hash__(self) -> int:
+        return hash((self.relative, self.scale_x, self.scale_y))
+
+    def __repr__(self) -> str:
+        if self.relative:
+            return f"ActionCodec(relative, reach={self.reach} m)"
+        return f"ActionCodec(absolute, ±{self.scale_x} m × ±{self.scale_y} m)"
 
     def decode(self, action: np.ndarray) -> TeamCommand:
         a = np.clip(action, -1.0, 1.0)

@@ -38,6 +38,17 @@ def shown(value: Any) -> str:
     return reprlib.repr(value)
 
 
+def per_team(value: Any, team: str, teams: Sequence[str], name: str) -> Any:
+    """``value`` for ``team``: the value itself, or its entry where it maps teams to values
+    (then it must name exactly ``teams``)."""
+    if not isinstance(value, Mapping):
+        return value
+    if set(value) != set(teams):
+        raise ValueError(f"{name} per team must name exactly {', '.join(teams)} "
+                         f"(got {shown(dict(value))})")
+    return value[team]
+
+
 def check_action(agent: str, action: Any) -> np.ndarray:
     """``action`` as ``ACTION_SIZE`` finite float64s, or a ValueError naming ``agent``.
 
@@ -75,7 +86,10 @@ class TeamServerState:
     Args:
         agents: the agents it drives, e.g. all four (the env) or ``("blue_0", "blue_1")``.
         field: the field's lines (the observations' scale, the action codec's targets).
-        relative_targets, relative_reach: the action codec's (``ActionCodec``).
+        relative_targets, relative_reach: the action codec's (``ActionCodec``): one value
+            for every team, or a mapping team -> value (``{"blue": True, "yellow": False}``)
+            where the teams read their actions differently (:meth:`set_codec` changes a
+            team's later).
         dribbler_level: the dribbler's level when an action turns it on (0..9).
 
     :meth:`attach` gives it the robots' clients (again after a new set of links);
@@ -85,7 +99,8 @@ class TeamServerState:
     """
 
     def __init__(self, agents: Sequence[str], field: FieldLayout,
-                 relative_targets: bool = False, relative_reach: float = 1.0,
+                 relative_targets: bool | Mapping[str, bool] = False,
+                 relative_reach: float | Mapping[str, float] = 1.0,
                  dribbler_level: int = 9) -> None:
         agents = tuple(agents)
         unknown = [a for a in agents if a not in AGENTS]
@@ -95,7 +110,11 @@ class TeamServerState:
         self.agents = agents
         self.field = field
         self.dribbler_level = dribbler_level
-        self.codec = ActionCodec(field, relative_targets, relative_reach)
+        teams = tuple(dict.fromkeys(agent.split("_")[0] for agent in agents))
+        self._codecs = {team: ActionCodec(field, per_team(relative_targets, team, teams,
+                                                          "relative_targets"),
+                                          per_team(relative_reach, team, teams, "relative_reach"))
+                        for team in teams}
         self.builder = ObservationBuilder(field)
         self.tracker = VisionTracker(len(AGENTS))
         self.index = {agent: AGENTS.index(agent) for agent in agents}
@@ -106,9 +125,40 @@ class TeamServerState:
         self._sign = [TEAM_SIGN[t] for t in self._teams]
         self._mate = [r + 1 if r % 2 == 0 else r - 1 for r in self._robot]
         self._opponents = [(2, 3) if t == TEAMS[0] else (0, 1) for t in self._teams]
+        self._slot_codecs = [self._codecs[t] for t in self._teams]
         self._clients: list[RobotClient] = []
         self._saw_ball = [False] * len(agents)
         self._status_seen: list[StatusPacket | None] = [None] * len(agents)
+
+    # --- how actions are read ------------------------------------------------------------------
+    @property
+    def codec(self) -> ActionCodec:
+        """The one codec of every team it drives; a ValueError where the teams differ
+        (:meth:`codec_of` gives each team's)."""
+        first, *others = self._codecs.values()
+        if any(other != first for other in others):
+            raise ValueError(f"the teams read their actions differently ({self._codecs}): "
+                             "ask codec_of(team)")
+        return first
+
+    def codec_of(self, team: str) -> ActionCodec:
+        """How ``team``'s actions are read."""
+        if team not in self._codecs:
+            raise ValueError(f"this team server drives {', '.join(self._codecs)}, not {team!r}")
+        return self._codecs[team]
+
+    @property
+    def codecs(self) -> dict[str, ActionCodec]:
+        return dict(self._codecs)
+
+    def set_codec(self, team: str, codec: ActionCodec) -> None:
+        """Read ``team``'s actions with ``codec`` from now on (e.g. between matches, when the
+        team is played by another policy)."""
+        self.codec_of(team)
+        if not isinstance(codec, ActionCodec):
+            raise TypeError(f"codec must be an ActionCodec (got {type(codec).__name__})")
+        self._codecs[team] = codec
+        self._slot_codecs = [self._codecs[t] for t in self._teams]
 
     # --- the robots ---------------------------------------------------------------------------
     def attach(self, clients: Mapping[str, RobotClient], forget: bool = True) -> None:
@@ -165,8 +215,9 @@ class TeamServerState:
     def apply(self, agent: str, action: np.ndarray) -> None:
         """Send a checked action's command to ``agent``'s robot."""
         k = self._slot[agent]
+        codec = self._slot_codecs[k]
         self._saw_ball[k] = apply_command(self._clients[k], self._teams[k],
-                                          self.codec.decode(action), self.codec.relative,
+                                          codec.decode(action), codec.relative,
                                           self.dribbler_level, self._saw_ball[k])
 
     # --- what the policies see ----------------------------------------------------------------
@@ -197,4 +248,4 @@ class TeamServerState:
         return out
 
 
-__all__ = ["AGENTS", "TeamServerState", "check_action", "shown"]
+__all__ = ["AGENTS", "TeamServerState", "check_action", "per_team", "shown"]

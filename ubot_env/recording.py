@@ -41,11 +41,14 @@ _TRUSTED_MODULES = ("ubot_env.", "controllers.")
 def env_config(env: UbotSoccer2v2) -> dict[str, Any]:
     """The constructor arguments that rebuild ``env`` (rendering aside)."""
     arena = env._arena_args
-    codec = env.codec
+    codecs = {team: env.codec_of(team) for team in ("blue", "yellow")}
+    relative = {team: codec.relative for team, codec in codecs.items()}
+    reach = {team: codec.reach or 1.0 for team, codec in codecs.items()}
+    same = codecs["blue"] == codecs["yellow"]
     return {"rules": env.rules, "reward_weights": env.reward_weights,
             "decision_ticks": env.decision_ticks, "vision": arena["vision"],
-            "relative_targets": codec.relative,
-            "relative_reach": codec.scale_x if codec.relative else 1.0,
+            "relative_targets": relative["blue"] if same else relative,
+            "relative_reach": reach["blue"] if same else reach,
             "command_rate": arena["command_rate"], "dribbler_level": env.dribbler_level,
             "robots": list(arena["robots"]), "world": arena["world"], "link": arena["link"],
             "firmware": arena["firmware"], "warmup_ticks": env.warmup_ticks}

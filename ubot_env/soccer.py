@@ -23,6 +23,7 @@ from controllers.param_checks import ParameterError
 from teamserver.observation import (
     ACTION_FIELDS,
     ACTION_SIZE,
+    ActionCodec,
     TeamCommand,
     observation_bounds,
     observation_table,
@@ -78,7 +79,10 @@ class UbotSoccer2v2(ParallelEnv):
     and leaves the world as it was. An agent left out of the actions dict keeps
     its last target (a robot with no command holds its pose, as in the paper).
     ``relative_targets=True`` reads x, y, θ as offsets (±``relative_reach`` m,
-    ±π) from the robot's own pose in its last status packet. Kick semantics:
+    ±π) from the robot's own pose in its last status packet. Either may be given
+    per team (``{"blue": True, "yellow": False}``), for a match of two policies
+    that read their actions differently; ``codec_of(team)`` says how a team's are
+    read and ``set_codec`` changes it between matches. Kick semantics:
     "now" asks for one kick per decision (a kick still in flight is not
     repeated); "on_ball" arms the kicker, and the team server re-arms it after
     each time the robot had the ball; the kicker needs 0.5 s to recharge.
@@ -155,8 +159,10 @@ class UbotSoccer2v2(ParallelEnv):
 
     def __init__(self, render_mode: str | None = None, *, rules: MatchRules | None = None,
                  reward_weights: RewardWeights | None = None, decision_ticks: int = 5,
-                 vision: str | VisionProfile = "ssl", relative_targets: bool = False,
-                 relative_reach: float = 1.0, command_rate: int = 60, dribbler_level: int = 9,
+                 vision: str | VisionProfile = "ssl",
+                 relative_targets: bool | Mapping[str, bool] = False,
+                 relative_reach: float | Mapping[str, float] = 1.0, command_rate: int = 60,
+                 dribbler_level: int = 9,
                  robots: Sequence[RobotParams | str | os.PathLike] | RobotParams | str |
                  os.PathLike | None = None, world: WorldParams | None = None,
                  link: LinkParams | None = None,
@@ -217,7 +223,6 @@ class UbotSoccer2v2(ParallelEnv):
         self.team_server = TeamServerState(AGENTS, self.field, relative_targets,
                                            relative_reach, dribbler_level)
         self.team_server.attach(dict(zip(AGENTS, self.arena.clients, strict=True)))
-        self.codec = self.team_server.codec
         self.tracker = self.team_server.tracker
 
         self.possible_agents = list(AGENTS)
@@ -407,11 +412,31 @@ class UbotSoccer2v2(ParallelEnv):
         """Fraction of the match's time still to play."""
         return max(0.0, 1.0 - self._match_ticks / self.referee.duration_ticks)
 
+    @property
+    def codec(self) -> ActionCodec:
+        """How every agent's actions are read; a ValueError where the teams read them
+        differently (``relative_targets`` per team): then ask :meth:`codec_of`."""
+        return self.team_server.codec
+
+    def codec_of(self, team: str) -> ActionCodec:
+        """How ``team``'s actions are read (absolute or relative targets, their reach)."""
+        return self.team_server.codec_of(team)
+
+    def set_codec(self, team: str, relative_targets: bool, relative_reach: float = 1.0) -> None:
+        """Read ``team``'s actions so from the next decision on (as between matches, when
+        another policy plays the team); raises on a bad value, changing nothing."""
+        if not isinstance(relative_targets, bool):
+            raise ParameterError(f"UbotSoccer2v2 relative_targets must be true or false "
+                                 f"(got {relative_targets!r})")
+        self.team_server.set_codec(team, ActionCodec(self.field, relative_targets,
+                                                     relative_reach))
+
     def encode_action(self, agent: str, x: float, y: float, theta: float, kick: str = "none",
                       kick_force: int = 9, dribbler: bool = False) -> np.ndarray:
         """The action for a target (team frame, m and rad; offsets with relative targets)."""
         self._check_agent(agent)
-        return self.codec.encode(TeamCommand(x, y, theta, kick, kick_force, dribbler))
+        codec = self.codec_of(agent.split("_")[0])
+        return codec.encode(TeamCommand(x, y, theta, kick, kick_force, dribbler))
 
     # --- the truth -------------------------------------------------------------------------
     def state(self) -> np.ndarray:

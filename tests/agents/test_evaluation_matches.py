@@ -62,14 +62,20 @@ class _Learned:
 def test_env_settings_follow_a_learned_policys_file() -> None:
     assert match_env_settings(make_team("baseline"), make_team("still")) == {}
     learned = _Learned(relative_targets=True, relative_reach=0.5, decision_s=0.06, epochs=3)
+    assert match_env_settings(learned) == {
+        "relative_targets": True, "relative_reach": 0.5, "decision_ticks": 3}
+    assert match_env_settings(learned, _Learned(relative_targets=True, relative_reach=0.5)) == {
+        "relative_targets": True, "relative_reach": 0.5, "decision_ticks": 3}
+    # teams that read their actions differently get them read per team; a scripted team
+    # reads absolute targets, so a relative policy's reach never clips the baseline
     assert match_env_settings(learned, make_team("baseline")) == {
-        "relative_targets": True, "relative_reach": 0.5, "decision_ticks": 3}
-    assert match_env_settings(learned, _Learned(relative_targets=True)) == {
-        "relative_targets": True, "relative_reach": 0.5, "decision_ticks": 3}
+        "relative_targets": {"blue": True, "yellow": False},
+        "relative_reach": {"blue": 0.5, "yellow": 1.0}, "decision_ticks": 3}
+    assert match_env_settings(_Learned(relative_targets=False), learned)["relative_targets"] \
+        == {"blue": False, "yellow": True}
 
 
 @pytest.mark.parametrize(("a", "b", "named"), [
-    (_Learned(relative_targets=True), _Learned(relative_targets=False), "relative_targets"),
     (_Learned(decision_s=0.1), _Learned(decision_s=0.2), "decision_ticks"),
     (_Learned(decision_s=0.05), _Learned(), "whole number"),
 ])

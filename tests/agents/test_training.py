@@ -275,7 +275,8 @@ def test_imitation_labels_are_read_as_the_policy_reads_its_actions() -> None:
     absolute = collect_demonstrations(1, seed=4, duration_s=1.0, workers=1)
     relative = collect_demonstrations(1, seed=4, duration_s=1.0, workers=1,
                                       relative_targets=True, relative_reach=1.5)
-    np.testing.assert_array_equal(absolute.observations[:4], relative.observations[:4])
+    # the baseline plays with absolute targets either way: the same match, labelled twice
+    np.testing.assert_array_equal(absolute.observations, relative.observations)
     assert not np.allclose(absolute.actions[:, :2], relative.actions[:, :2])
     np.testing.assert_array_equal(absolute.actions[:, 3:], relative.actions[:, 3:])
 

@@ -72,6 +72,21 @@ def test_a_new_opponent_takes_over_at_the_next_reset() -> None:
         env.set_opponent(42)
 
 
+def test_the_learner_reads_its_targets_its_way_and_the_opponent_its_own() -> None:
+    # A relative learner against the baseline: the baseline's targets stay absolute (its
+    # reach never clips them), whichever colour the learner draws; in self-play both teams
+    # read as the learner does.
+    env = TeamEnv("baseline", rules=SHORT, relative_targets=True, relative_reach=1.5)
+    for seed in range(4):
+        _, info = env.reset(seed=seed)
+        mine, theirs = env.match.codec_of(env.team), env.match.codec_of(env.opponent_team)
+        assert mine.relative and mine.reach == 1.5 and not theirs.relative
+        assert env.opponent.spec.codec == theirs
+    both = TeamEnv("self", rules=SHORT, relative_targets=True, relative_reach=1.5)
+    both.reset(seed=0)
+    assert both.match.codec.relative and both.match.codec.reach == 1.5
+
+
 def test_shared_vec_env_splits_teams_into_robots_and_episode_ends() -> None:
     venv = SharedPolicyVecEnv(DummyVecEnv([lambda: TeamEnv("still", rules=SHORT)] * 2))
     assert venv.num_envs == 4 and venv.observation_space.shape == (OBS_SIZE,)

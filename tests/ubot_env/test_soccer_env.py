@@ -236,6 +236,35 @@ def test_relative_targets_are_offsets_from_the_robots_own_pose() -> None:
     assert e.arena.world.robot_pose(1)[:2] == pytest.approx((-2.0, 0.5), abs=0.03)
 
 
+def test_each_team_may_read_its_actions_its_own_way() -> None:
+    # Blue's targets are offsets (reach 1 m), yellow's absolute: the same kind of numbers,
+    # read two ways in one match.
+    e = UbotSoccer2v2(rules=SHORT, relative_targets={"blue": True, "yellow": False},
+                      relative_reach={"blue": 1.0, "yellow": 1.0})
+    assert e.codec_of("blue").relative and not e.codec_of("yellow").relative
+    with pytest.raises(ValueError, match="codec_of"):
+        e.codec  # noqa: B018 - there is no one codec for both teams
+    e.reset(seed=0, options={"poses": [(-1.0, 0.0, 0.0), (-2.0, 0.5, 0.0),
+                                       (1.0, 0.0, math.pi), (2.0, 0.5, math.pi)]})
+    forward = np.zeros(6, np.float32)
+    forward[0] = 0.5  # blue: 0.5 m ahead of itself
+    to_centre = e.encode_action("yellow_0", -0.5, 0.0, 0.0)  # yellow's frame: world (0.5, 0)
+    assert to_centre[0] == pytest.approx(-0.5 / e.field.half_length)
+    e.step({"blue_0": forward, "yellow_0": to_centre})
+    for _ in range(20):
+        e.step({})
+    assert e.arena.world.robot_pose(0)[0] == pytest.approx(-0.5, abs=0.05)
+    assert e.arena.world.robot_pose(2)[:2] == pytest.approx((0.5, 0.0), abs=0.05)
+    # changed between matches, a codec is checked, and used from then on
+    e.set_codec("yellow", True, 1.0)
+    assert e.codec == e.codec_of("yellow") == e.codec_of("blue")
+    with pytest.raises(ValueError, match="relative_targets"):
+        e.set_codec("yellow", "yes")
+    assert e.codec_of("yellow").relative
+    with pytest.raises(ValueError, match="exactly"):
+        UbotSoccer2v2(relative_targets={"blue": True})
+
+
 def test_kick_now_kicks_a_ball_in_the_mouth_once_per_request() -> None:
     e = UbotSoccer2v2(rules=SHORT, vision="ssl")
     poses = [(-1.0, 0.0, 0.0), (-2.0, 0.5, 0.0), (1.0, 1.0, math.pi), (2.0, 0.5, math.pi)]
