@@ -23,6 +23,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "ubot-train": ("train_strategy", "main", "train a team policy with SB3 ('train' extra)"),
     "ubot-train-rllib": ("train_rllib", "main", "train with Ray RLlib ('scale' extra)"),
     "ubot-evaluate": ("evaluate", "main", "N seeded matches of two teams, the statistics"),
+    "ubot-round-robin": ("round_robin", "main", "every pairing of some teams, a cross table"),
     "ubot-tune": ("tune_pid", "main", "the PID gain search, or a robot's gains ('tune')"),
     "ubot-team-server": ("team_server", "main", "a team server, simulated or on a field"),
     "ubot-sim-field": ("sim_field", "main", "simulated robots behind ptys ('field' extra)"),
@@ -46,6 +47,7 @@ paper = _command(*COMMANDS["ubot-paper"][:2])
 train = _command(*COMMANDS["ubot-train"][:2])
 train_rllib = _command(*COMMANDS["ubot-train-rllib"][:2])
 evaluate = _command(*COMMANDS["ubot-evaluate"][:2])
+round_robin = _command(*COMMANDS["ubot-round-robin"][:2])
 tune = _command(*COMMANDS["ubot-tune"][:2])
 team_server = _command(*COMMANDS["ubot-team-server"][:2])
 sim_field = _command(*COMMANDS["ubot-sim-field"][:2])
