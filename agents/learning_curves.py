@@ -4,8 +4,8 @@ robot-decisions, one line per run (seed), with each point's Wilson 95 % interval
 A run folder (``ubot_cli.train_strategy --out``) has ``evaluations.json``: one row per
 periodic evaluation (``agents.callbacks.Evaluation``), at the robot-decisions trained so
 far. A run that started from a clone (``imitation_matches``) also has ``imitation.json``;
-its last evaluated clone is drawn at 0 decisions of reinforcement learning, as a hollow
-marker, so the curve shows where RL started from.
+its clone (the final one, or the last round evaluated) is drawn at 0 decisions of
+reinforcement learning, as a hollow marker, so the curve shows where RL started from.
 """
 
 from __future__ import annotations
@@ -61,10 +61,12 @@ def read_curve(folder: str | Path, label: str | None = None) -> Curve:
     clone = None
     imitation = folder / "imitation.json"
     if imitation.is_file():
-        rounds = [r for r in json.loads(imitation.read_text(encoding="utf-8")).get("rounds", [])
-                  if r.get("evaluation")]
-        if rounds:
-            e = rounds[-1]["evaluation"]
+        report = json.loads(imitation.read_text(encoding="utf-8"))
+        evaluated = [r["evaluation"] for r in [*report.get("rounds", []),
+                                                report.get("final") or {}]
+                     if r.get("evaluation")]
+        if evaluated:
+            e = evaluated[-1]
             clone = CurvePoint(0, float(e["score_rate"]), *map(float, e["score_interval"]))
     return Curve(label or folder.name, next(iter(opponents), "baseline"), points, clone)
 

@@ -536,6 +536,16 @@ def clone_baseline(model: Any, config: TrainConfig, out: Path) -> dict:
         report["rounds"].append(entry)
         report["samples"] = len(demos)
         _write_json(out / "imitation.json", report)
+    # the clone RL starts from, saved and (with evaluations on) evaluated: a learning curve's
+    # first point
+    path = save_policy_atomically(model, _ensure_dir(out / "imitation") / "final.zip",
+                                  **config.policy_info())
+    report["final"] = {"policy": str(path)}
+    if config.eval_every:
+        report["final"]["evaluation"] = summary_row(evaluate_policy(path, config))
+        _say(f"imitation, the clone RL starts from, against {config.eval_team}: "
+             f"{report['final']['evaluation']}")
+    _write_json(out / "imitation.json", report)
     return report
 
 

@@ -259,6 +259,9 @@ def test_a_pure_recipe_clones_with_dagger_on_ego_features_and_plays(tmp_path) ->
     assert report["samples"] == 2 * 4 * 30 and len(report["rounds"]) == 1
     assert report["rounds"][0]["evaluation"]["score_rate"] >= 0.0
     assert (out / "imitation" / "round_0.zip").is_file()
+    # the clone RL started from is kept and evaluated too: the learning curve's first point
+    assert report["final"]["evaluation"]["score_rate"] >= 0.0
+    assert (out / "imitation" / "final.zip").is_file()
     model = load_model(out / "final.zip")
     from agents.ego_features import EgoFeatures
 
