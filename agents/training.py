@@ -46,6 +46,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from agents.learned import POLICY_INFO_KEY, read_policy_info, save_policy
 from agents.registry import SELF_PLAY, TEAM_NAMES
 from agents.residual import PRIORS, RESIDUAL_SCALE
@@ -58,6 +60,7 @@ from controllers.param_checks import (
     require_positive,
     require_range,
 )
+from teamserver.observation import ACTION_SIZE
 from ubot_env.files import write_atomically
 from ubot_env.rewards import REWARD_TERMS, RewardWeights
 from ubot_env.vision import VISION_PROFILES
@@ -68,7 +71,7 @@ ALGORITHMS = ("PPO", "A2C", "SAC", "TD3")
 ON_POLICY = ("PPO", "A2C")
 # What the model was built with: a resumed run cannot change these.
 FIXED_BY_THE_MODEL = ("algorithm", "net_arch", "log_std_init", "prior", "residual_scale",
-                      "imitation_matches", "imitation_epochs", "imitation_rounds",
+                      "start_from", "imitation_matches", "imitation_epochs", "imitation_rounds",
                       "imitation_round_matches", "imitation_beta", "features", "activation")
 FEATURES = ("plain", "ego")  # what the layers see: the scaled observation, or it + EgoFeatures
 ACTIVATIONS = ("tanh", "relu")
@@ -118,6 +121,9 @@ class TrainConfig:
     prior: str | None = None  # "baseline": learn a residual on the baseline's commands
     residual_scale: list = field(default_factory=lambda: list(RESIDUAL_SCALE))
     critic_warmup_rollouts: int = 0  # rollouts that train only the value function
+    # or a policy file (same network): its weights, actor and critic, with the exploration
+    # noise set anew from log_std_init (fine-tuning, or RL resumed from a saved clone)
+    start_from: str | None = None
     # or a clone: before RL, fit the actor to the baseline's decisions in this many matches
     imitation_matches: int = 0
     imitation_epochs: int = 20
@@ -133,7 +139,9 @@ class TrainConfig:
     # "ego": robot-centred features (agents.ego_features) computed in front of the layers
     features: str = "plain"
     activation: str = "tanh"
-    log_std_init: float = -1.0
+    # the exploration noise's log σ at the start: one number, or one per action dimension
+    # (teamserver.observation.ACTION_FIELDS: x, y, θ, kick, kick force, dribbler)
+    log_std_init: float | list = -1.0
     learning_rate: float = 3e-4
     n_steps: int = 512  # per robot per rollout (on-policy)
     batch_size: int = 1024
@@ -183,7 +191,20 @@ class TrainConfig:
             require(self, name, isinstance(getattr(self, name), bool), "must be true or false")
         require_int(self, "decision_ticks", 1)
         require_non_negative(self, "ent_coef", "vf_coef")
-        require_finite(self, "log_std_init")
+        if isinstance(self.log_std_init, list | tuple):
+            require(self, "log_std_init", len(self.log_std_init) == ACTION_SIZE and all(
+                isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+                for v in self.log_std_init),
+                f"must be a finite number or {ACTION_SIZE} of them, one per action dimension")
+        else:
+            require_finite(self, "log_std_init")
+        if self.start_from is not None:
+            require(self, "start_from", isinstance(self.start_from, str)
+                    and os.path.isfile(self.start_from), "must be a policy file (no such file)")
+            require(self, "start_from", not self.imitation_matches and self.prior is None
+                    and self.algorithm in ON_POLICY,
+                    "needs an on-policy algorithm, no prior and no imitation_matches (the "
+                    "policy file is where it starts)")
         for name in ("gamma", "gae_lambda"):
             require_range(self, name, 0.0, 1.0)
             require(self, name, getattr(self, name) > 0, "must lie in (0, 1]")
@@ -599,7 +620,7 @@ def policy_kwargs_of(config: TrainConfig) -> dict:
         config.activation]}
     if config.algorithm in ON_POLICY:
         kwargs.update(net_arch={"pi": list(config.net_arch), "vf": list(config.net_arch)},
-                      log_std_init=config.log_std_init)
+                      log_std_init=float(np.mean(config.log_std_init)))
     else:
         kwargs["net_arch"] = list(config.net_arch)
     if config.features == "ego":
@@ -627,7 +648,30 @@ def build_model(config: TrainConfig, env: Any, tensorboard: str | None):
         with torch.no_grad():
             model.policy.action_net.weight.zero_()
             model.policy.action_net.bias.zero_()
+    if config.start_from is not None:
+        start_from_policy(model, config.start_from)
+    if config.algorithm in ON_POLICY:
+        with torch.no_grad():  # one σ per action dimension, or the same for all
+            model.policy.log_std.copy_(torch.as_tensor(
+                np.broadcast_to(config.log_std_init, model.policy.log_std.shape).copy(),
+                dtype=model.policy.log_std.dtype))
     return model
+
+
+def start_from_policy(model: Any, path: str | Path) -> None:
+    """Load the weights of the policy file at ``path`` into ``model``'s policy; a file whose
+    network differs (layers, features) raises a ParameterError naming ``start_from``."""
+    from agents.learned import load_model
+
+    stored = load_model(path).policy.state_dict()
+    own = model.policy.state_dict()
+    different = sorted(k for k in set(stored) | set(own)
+                       if k not in stored or k not in own or stored[k].shape != own[k].shape)
+    if different:
+        raise ParameterError(f"TrainConfig.start_from: {path} holds another network than the "
+                             f"config's (net_arch, features): {', '.join(different[:4])}"
+                             + (" ..." if len(different) > 4 else ""))
+    model.policy.load_state_dict(stored)
 
 
 def load_for_resume(checkpoint: Path, config: TrainConfig, env: Any, tensorboard: str):

@@ -49,7 +49,8 @@ BAD_VALUE = {
     "goal_ends_episode": 1, "eval_opponent": "nobody", "opponent": "nobody",
     "curriculum": [[10, "nobody"]], "league_every": -5,
     "league_size": 0, "league_share": 1.5, "prior": "champion", "residual_scale": [0.1] * 5,
-    "critic_warmup_rollouts": 1.5, "imitation_matches": -1, "imitation_epochs": True,
+    "critic_warmup_rollouts": 1.5, "start_from": "no/such/policy.zip", "imitation_matches": -1,
+    "imitation_epochs": True,
     "imitation_rounds": 2, "imitation_round_matches": 0, "imitation_beta": 1.5,
     "features": "vision", "activation": "gelu",
     "reward": {"goal": "ten"}, "net_arch": [64, 0], "log_std_init": float("nan"),
@@ -71,7 +72,8 @@ def test_every_field_is_checked_at_construction_naming_it() -> None:
             TrainConfig(**{name: value})
     for name, value in [("opponent", 3), ("net_arch", []), ("net_arch", "256"),
                         ("curriculum", "still"), ("curriculum", [[-1, "still"]]),
-                        ("reward", [1.0]), ("vision", None), ("opponent", "missing/p.zip")]:
+                        ("reward", [1.0]), ("vision", None), ("opponent", "missing/p.zip"),
+                        ("log_std_init", [-1.0] * 5), ("log_std_init", [-1.0] * 5 + [None])]:
         with pytest.raises(ParameterError, match=rf"TrainConfig\.{name}\b"):
             TrainConfig(**{name: value})
 
@@ -196,6 +198,30 @@ def test_the_evaluations_play_the_training_opponent_unless_told() -> None:
     assert TrainConfig(curriculum=[[1000, "still"]], opponent="random").eval_team == "random"
     assert TrainConfig(opponent="self").eval_team == "baseline"
     assert TrainConfig(opponent="still", eval_opponent="baseline").eval_team == "baseline"
+
+
+def test_a_run_may_start_from_a_policy_file_with_noise_per_action_dimension(tmp_path) -> None:
+    first = TrainConfig(total_steps=128, opponent="still", **TINY)
+    train(first, tmp_path / "a", progress_bar=False)
+    noise = [-3.0, -3.0, -2.5, -2.0, -2.0, -1.0]
+    config = TrainConfig(total_steps=128, opponent="still", log_std_init=noise,
+                         start_from=str(tmp_path / "a" / "final.zip"), **TINY)
+    venv = make_team_vec_env(2, "still", subprocess=False, **config.env_kwargs())
+    model = build_model(config, venv, None)
+    venv.close()
+    stored = load_model(tmp_path / "a" / "final.zip").policy.state_dict()
+    for name, value in model.policy.state_dict().items():
+        if name == "log_std":
+            assert value.tolist() == pytest.approx(noise)
+        else:
+            assert torch.equal(value, stored[name]), name
+    with pytest.raises(ValueError, match="no imitation_matches"):
+        TrainConfig(start_from=str(tmp_path / "a" / "final.zip"), imitation_matches=2)
+    other = TrainConfig(**{**TINY, "net_arch": [8]}, start_from=config.start_from)
+    venv = make_team_vec_env(2, "still", subprocess=False, **other.env_kwargs())
+    with pytest.raises(ValueError, match="start_from: .* another network"):
+        build_model(other, venv, None)
+    venv.close()
 
 
 def test_critic_warmup_leaves_the_actor_alone(tmp_path) -> None:
