@@ -18,6 +18,7 @@ the link and stamps each frame with its arrival, which the fusion needs to place
 """
 
 from dataclasses import dataclass
+from typing import Final
 
 from mypy_extensions import mypyc_attr
 
@@ -44,7 +45,7 @@ from controllers.scheduler import Scheduler, Task
 from controllers.tuning import DutyExcitation, OnlineTuning, StepTest
 from controllers.tuning_frames import ABORTED, TuningRequest
 
-_MAX_M = MAX_MM / 1000.0  # the status packet's reach; the field is far smaller
+_MAX_M: Final = MAX_MM / 1000.0  # the status packet's reach; the field is far smaller
 
 
 def _sendable(metres: float) -> float:

@@ -8,12 +8,14 @@ R is the distance from the robot's centre to a wheel's contact point.
 """
 
 import math
+from typing import Final
 
-SQRT3 = math.sqrt(3.0)
-HALF_SQRT3 = 0.5 * SQRT3
-INV_SQRT3 = 1.0 / SQRT3
-PI = math.pi
-TWO_PI = 2.0 * math.pi
+# Final: compiled, each is a C static rather than a dict lookup per use.
+SQRT3: Final = math.sqrt(3.0)
+HALF_SQRT3: Final = 0.5 * SQRT3
+INV_SQRT3: Final = 1.0 / SQRT3
+PI: Final = math.pi
+TWO_PI: Final = 2.0 * math.pi
 
 
 Vector3 = tuple[float, float, float]

@@ -7,24 +7,27 @@ the classes users build and compare live here, so they keep plain Python's seman
 """
 
 from dataclasses import dataclass
+from typing import Final
 
-COMMAND_START = ord("$")
-STATUS_START = ord("#")
-TERMINATOR = ord(".")
-COMMAND_LENGTH = 37
-STATUS_LENGTH = 33
+# Final, and literal: the compiled codec and firmware fold them into their code (a plain
+# module global would be a dict lookup at every use).
+COMMAND_START: Final = 0x24  # "$"
+STATUS_START: Final = 0x23  # "#"
+TERMINATOR: Final = 0x2E  # "."
+COMMAND_LENGTH: Final = 37
+STATUS_LENGTH: Final = 33
 
-KICK_NONE = 0
-KICK_NOW = 1
-KICK_ON_BALL = 2  # fire as soon as the ball sensor sees the ball
+KICK_NONE: Final = 0
+KICK_NOW: Final = 1
+KICK_ON_BALL: Final = 2  # fire as soon as the ball sensor sees the ball
 
-VALID_TARGET = 1  # validity bits of a command
-VALID_VISION = 2
-VALID_BALL = 4
+VALID_TARGET: Final = 1  # validity bits of a command
+VALID_VISION: Final = 2
+VALID_BALL: Final = 4
 
-MAX_MM = 9999
-MAX_DEG = 180
-MAX_AGE_MS = 999
+MAX_MM: Final = 9999
+MAX_DEG: Final = 180
+MAX_AGE_MS: Final = 999
 
 
 class PacketError(ValueError):

@@ -19,8 +19,7 @@ which field and byte was wrong.
 """
 
 import math
-import re
-from typing import Any
+from typing import Any, Final
 
 from controllers.kinematics import wrap_angle
 from controllers.packet_types import (  # noqa: F401 - re-exported: the codec's values
@@ -49,28 +48,61 @@ from controllers.packet_types import (  # noqa: F401 - re-exported: the codec's 
 Value = Any  # a number (m, rad, s) or a digit, as the parameter's name says
 Data = Any  # bytes or bytearray
 
-_BYTES = (bytes, bytearray)
-_NUMBER = (int, float)  # what encode accepts for a position, angle or age (bool is an int)
+_BYTES: Final = (bytes, bytearray)
+_NUMBER: Final = (int, float)  # what encode accepts for a position, angle or age (bool is an int)
 
 
 # Field tables (name, width, signed): the one description the codec and its errors use.
-_COMMAND_FIELDS = (
+_COMMAND_FIELDS: Final = (
     ("target_x", 5, True), ("target_y", 5, True), ("target_theta", 4, True),
     ("vision_x", 5, True), ("vision_y", 5, True), ("vision_theta", 4, True),
     ("vision_age", 3, False), ("kick_force", 1, False), ("kick_command", 1, False),
     ("dribbler", 1, False), ("validity", 1, False),
 )
-_STATUS_FIELDS = (
+_STATUS_FIELDS: Final = (
     ("target_x", 5, True), ("target_y", 5, True), ("target_theta", 4, True),
     ("x", 5, True), ("y", 5, True), ("theta", 4, True),
     ("kick_force", 1, False), ("kick_and_possession", 1, False), ("dribbler", 1, False),
 )
 
 
-def _pattern(start: str, table: tuple[tuple[str, int, bool], ...]) -> re.Pattern[bytes]:
-    groups = "".join(rf"([+-]\d{{{w - 1}}})" if signed else rf"(\d{{{w}}})"
-                     for _, w, signed in table)
-    return re.compile(re.escape(start).encode() + groups.encode() + rb"\.")
+# Final: mypyc folds them into the code (a plain module global is a dict lookup per use).
+_PLUS: Final = 43  # ord("+")
+_MINUS: Final = 45  # ord("-")
+_ZERO: Final = 48  # ord("0")
+_NINE: Final = 57  # ord("9")
+
+
+def _read_fields(data: bytes | bytearray, start: int, length: int,
+                 table: tuple[tuple[str, int, bool], ...]) -> list[int] | None:
+    """The fields' integers, in table order, or None unless ``data`` is exactly the start
+    byte, each field (a sign, then digits, where signed; ASCII digits only) and the
+    terminator. A loop over the bytes, not a regular expression and ``int`` per field:
+    the link decodes over a hundred packets a second per robot."""
+    raw = data if isinstance(data, bytes) else bytes(data)  # one type: compiled, bytes index fast
+    if len(raw) != length or raw[0] != start or raw[length - 1] != TERMINATOR:
+        return None
+    fields = []
+    i = 1
+    for _, width, signed in table:
+        end = i + width
+        negative = False
+        if signed:
+            sign = raw[i]
+            if sign == _MINUS:
+                negative = True
+            elif sign != _PLUS:
+                return None
+            i += 1
+        value = 0
+        while i < end:
+            digit = raw[i]
+            if digit < _ZERO or digit > _NINE:
+                return None
+            value = value * 10 + (digit - _ZERO)
+            i += 1
+        fields.append(-value if negative else value)
+    return fields
 
 
 def _byte_spans(table: tuple[tuple[str, int, bool], ...]) -> dict[str, str]:
@@ -83,8 +115,6 @@ def _byte_spans(table: tuple[tuple[str, int, bool], ...]) -> dict[str, str]:
     return spans
 
 
-_COMMAND_PATTERN = _pattern("$", _COMMAND_FIELDS)
-_STATUS_PATTERN = _pattern("#", _STATUS_FIELDS)
 _COMMAND_BYTES = _byte_spans(_COMMAND_FIELDS)
 _STATUS_BYTES = _byte_spans(_STATUS_FIELDS)
 
@@ -125,10 +155,10 @@ def decode_command(data: Data) -> CommandPacket:
     """37 bytes -> CommandPacket in SI units; raises PacketError."""
     if not isinstance(data, _BYTES):
         raise PacketError(f"command packet: expected bytes, got {type(data).__name__}", "type")
-    match = _COMMAND_PATTERN.fullmatch(data)
-    if match is None:
+    fields = _read_fields(data, COMMAND_START, COMMAND_LENGTH, _COMMAND_FIELDS)
+    if fields is None:
         raise _explain(bytes(data), "command", COMMAND_START, COMMAND_LENGTH, _COMMAND_FIELDS)
-    tx, ty, tth, vx, vy, vth, age, force, kick, dribbler, validity = map(int, match.groups())
+    tx, ty, tth, vx, vy, vth, age, force, kick, dribbler, validity = fields
     if not (-MAX_DEG <= tth <= MAX_DEG and -MAX_DEG <= vth <= MAX_DEG):
         for name, degrees in (("target_theta", tth), ("vision_theta", vth)):
             if not -MAX_DEG <= degrees <= MAX_DEG:
@@ -146,10 +176,10 @@ def decode_status(data: Data) -> StatusPacket:
     """33 bytes -> StatusPacket in SI units; raises PacketError."""
     if not isinstance(data, _BYTES):
         raise PacketError(f"status packet: expected bytes, got {type(data).__name__}", "type")
-    match = _STATUS_PATTERN.fullmatch(data)
-    if match is None:
+    fields = _read_fields(data, STATUS_START, STATUS_LENGTH, _STATUS_FIELDS)
+    if fields is None:
         raise _explain(bytes(data), "status", STATUS_START, STATUS_LENGTH, _STATUS_FIELDS)
-    tx, ty, tth, x, y, th, force, kick_and_possession, dribbler = map(int, match.groups())
+    tx, ty, tth, x, y, th, force, kick_and_possession, dribbler = fields
     if not (-MAX_DEG <= tth <= MAX_DEG and -MAX_DEG <= th <= MAX_DEG):
         for name, degrees in (("target_theta", tth), ("theta", th)):
             if not -MAX_DEG <= degrees <= MAX_DEG:
@@ -191,7 +221,7 @@ def _digit(kind: str, name: str, value: Value, top: int) -> int:
     return value
 
 
-_COMMAND_FORMAT = b"$%+05d%+05d%+04d%+05d%+05d%+04d%03d%d%d%d%d."
+_COMMAND_FORMAT: Final = b"$%+05d%+05d%+04d%+05d%+05d%+04d%03d%d%d%d%d."
 
 
 def encode_command(cmd: CommandPacket) -> bytes:
@@ -262,7 +292,7 @@ def _encode_command_checked(cmd: Any) -> bytes:  # a CommandPacket, fields unche
     ).encode("ascii")
 
 
-_STATUS_FORMAT = b"#%+05d%+05d%+04d%+05d%+05d%+04d%d%d%d."  # bytes % beats f-string + encode
+_STATUS_FORMAT: Final = b"#%+05d%+05d%+04d%+05d%+05d%+04d%d%d%d."  # bytes % beats f-string + encode
 
 
 def encode_status(status: StatusPacket) -> bytes:

@@ -8,10 +8,11 @@ phase is per instance). Tasks due on the same tick run in table order, each to c
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Final
 
 from mypy_extensions import mypyc_attr
 
-_UINT32 = 0xFFFFFFFF
+_UINT32: Final = 0xFFFFFFFF  # Final: compiled, a constant in the code
 
 
 @mypyc_attr(serializable=True)  # pickles without calling __init__

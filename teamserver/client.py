@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Final, Protocol
 
 from mypy_extensions import mypyc_attr
 
@@ -45,8 +45,8 @@ KICK_WHEN = {"now": KICK_NOW, "on_ball": KICK_ON_BALL}
 # default link's (``ubot_env.link_params.LinkParams().expected_latency_ms``, HC-05-class SPP:
 # 10 ms + half of its 0-20 ms jitter + 3 ms for a 37-byte command at 115200 baud; a test
 # checks the two agree)
-DEFAULT_LINK_LATENCY_MS = 23
-BALL_RESEND_MS = 100  # ms; several status round trips (20 ms period + two link latencies)
+DEFAULT_LINK_LATENCY_MS: Final = 23
+BALL_RESEND_MS: Final = 100  # ms; several status round trips (20 ms period + two link latencies)
 
 
 class Transport(Protocol):

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Callable
+from typing import Final
 
 import numpy as np
 from mypy_extensions import mypyc_attr
@@ -30,7 +31,7 @@ from mypy_extensions import mypyc_attr
 from ubot_env.link_params import BITS_PER_BYTE, LinkParams  # noqa: F401 - re-exported
 from ubot_env.random_draws import integer_draws
 
-NEVER_US = 1 << 62  # µs; "no bytes in flight", later than any simulation time
+NEVER_US: Final = 1 << 62  # µs; "no bytes in flight", later than any simulation time
 
 
 @mypyc_attr(serializable=True)  # pickles without calling __init__

@@ -8,13 +8,15 @@ the simulation time since this robot booted, and its UART is one end of a
 
 from __future__ import annotations
 
+from typing import Final
+
 from mypy_extensions import mypyc_attr
 
 from ubot_env.bluetooth_link import BluetoothLink
 from ubot_env.world import World
 
-ENCODER_MASK = 0xFFFF  # the STM32 timers count encoders in 16-bit registers
-CLOCK_MASK = 0xFFFFFFFF  # HAL_GetTick() is a uint32
+ENCODER_MASK: Final = 0xFFFF  # the STM32 timers count encoders in 16-bit registers
+CLOCK_MASK: Final = 0xFFFFFFFF  # HAL_GetTick() is a uint32
 
 
 @mypyc_attr(serializable=True)  # pickles without calling __init__
