@@ -134,19 +134,27 @@ class _Track:
 
     def velocity(self) -> tuple[float, float]:
         """Least-squares slope of x and y over the detections in the window (m/s)."""
-        pts = [p for p in self.points if p[0] >= self.capture_ms - TRACK_WINDOW_MS]
+        since = self.capture_ms - TRACK_WINDOW_MS
+        pts = [p for p in self.points if p[0] >= since]
         n = len(pts)
         if n < 2:
             return 0.0, 0.0
-        tm = sum(p[0] for p in pts) / n
-        xm = sum(p[1] for p in pts) / n
-        ym = sum(p[2] for p in pts) / n
-        stt = sum((p[0] - tm) ** 2 for p in pts)
+        # Sums in one loop each, left to right from 0: what sum() adds, bit for bit.
+        st, sx, sy = 0, 0.0, 0.0
+        for t, x, y in pts:
+            st += t
+            sx += x
+            sy += y
+        tm, xm, ym = st / n, sx / n, sy / n
+        stt = sxt = syt = 0.0
+        for t, x, y in pts:
+            dt = t - tm
+            stt += dt ** 2
+            sxt += dt * (x - xm)
+            syt += dt * (y - ym)
         if stt <= 0.0:
             return 0.0, 0.0
-        vx = sum((p[0] - tm) * (p[1] - xm) for p in pts) / stt * 1000.0
-        vy = sum((p[0] - tm) * (p[2] - ym) for p in pts) / stt * 1000.0
-        return vx, vy
+        return sxt / stt * 1000.0, syt / stt * 1000.0
 
 
 class VisionTracker:
@@ -187,44 +195,47 @@ class ObservationBuilder:
 
     @staticmethod
     def snapshot(statuses: list[tuple[Pose | None, bool, float]], tracker: VisionTracker,
-                 now_ms: int) -> tuple[np.ndarray, np.ndarray]:
-        """``statuses[i]``: robot i's (fused world pose or None, possession, age s)."""
-        status = np.zeros((len(statuses), 6))
-        for i, (pose, possession, age) in enumerate(statuses):
+                 now_ms: int) -> tuple[list[tuple[float, ...]], list[tuple[float, ...]]]:
+        """``statuses[i]``: robot i's (fused world pose or None, possession, age s).
+
+        Rows of Python floats, not arrays: a few dozen numbers, where numpy's cost per call
+        is most of the work; the arithmetic is the same, operation for operation."""
+        status = []
+        for pose, possession, age in statuses:
             if pose is None:
-                status[i, 5] = AGE_CAP
+                status.append((0.0, 0.0, 0.0, 0.0, 0.0, AGE_CAP))
             else:
                 x, y, theta = pose
-                status[i] = (x, y, math.cos(theta), math.sin(theta), float(possession), age)
-        tracks = [*tracker.robots, tracker.ball]
-        vision = np.zeros((len(tracks), 7))
-        for i, track in enumerate(tracks):
+                status.append((x, y, math.cos(theta), math.sin(theta), float(possession), age))
+        vision = []
+        for track in (*tracker.robots, tracker.ball):
             pose = track.pose
             if pose is None:
-                vision[i, 6] = AGE_CAP
+                vision.append((0.0, 0.0, 0.0, 0.0, 0.0, 0.0, AGE_CAP))
                 continue
             vx, vy = track.velocity()
             theta = pose[2] if len(pose) > 2 else 0.0
-            vision[i] = (pose[0], pose[1], math.cos(theta), math.sin(theta), vx, vy,
-                         (now_ms - track.capture_ms) / 1000.0)
+            vision.append((pose[0], pose[1], math.cos(theta), math.sin(theta), vx, vy,
+                           (now_ms - track.capture_ms) / 1000.0))
         return status, vision
 
     def build(self, sign: float, me: int, mate: int, opponents: tuple[int, int],
-              snapshot: tuple[np.ndarray, np.ndarray], goals: tuple[int, int],
-              time_left: float, since_restart: float = AGE_CAP) -> np.ndarray:
+              snapshot: tuple[list[tuple[float, ...]], list[tuple[float, ...]]],
+              goals: tuple[int, int], time_left: float,
+              since_restart: float = AGE_CAP) -> np.ndarray:
         """One agent's vector; ``sign`` is the team's (+1 blue, −1 yellow)."""
         status, vision = snapshot
-        own = status[[me, mate]]
-        own[:, :4] *= sign
-        seen = vision[[me, mate, *opponents]]
-        seen[:, :6] *= sign
-        ball = vision[-1]
-        obs = np.concatenate([
-            own.ravel(),
-            (sign * ball[0], sign * ball[1], sign * ball[4], sign * ball[5], ball[6]),
-            seen.ravel(),
-            (goals[0], goals[1], time_left, since_restart),
-        ]).astype(np.float32)
+        row: list[float] = []
+        for k in (me, mate):
+            x, y, c, s, possession, age = status[k]
+            row += (sign * x, sign * y, sign * c, sign * s, possession, age)
+        bx, by, _, _, bvx, bvy, bage = vision[-1]
+        row += (sign * bx, sign * by, sign * bvx, sign * bvy, bage)
+        for k in (me, mate, *opponents):
+            x, y, c, s, vx, vy, age = vision[k]
+            row += (sign * x, sign * y, sign * c, sign * s, sign * vx, sign * vy, age)
+        row += (goals[0], goals[1], time_left, since_restart)
+        obs = np.array(row, dtype=np.float32)
         np.clip(obs, self.low, self.high, out=obs)
         return obs
 
