@@ -18,6 +18,7 @@ Restarts teleport the ball and robots; the shaping terms skip those jumps.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -46,12 +47,17 @@ class RewardWeights:
 
 
 class RewardAccumulator:
-    """Sums the terms for ``n`` robots (``sign[i]``: +1 blue, −1 yellow) over one env step."""
+    """Sums the terms for ``n`` robots (``sign[i]``: +1 blue, −1 yellow) over one env step.
+
+    The terms are rows of Python floats, not an array: a handful of numbers updated every
+    tick, where numpy's cost per call is most of the work. Each update is the arithmetic
+    numpy did, in its order (the mean square duty sums the wheels left to right)."""
 
     def __init__(self, weights: RewardWeights, sign: np.ndarray) -> None:
         self.weights = weights.as_array()
         self.sign = np.asarray(sign, dtype=np.float64)
-        self.terms = np.zeros((len(self.sign), len(REWARD_TERMS)))
+        self._signs = self.sign.tolist()
+        self.terms = [[0.0] * len(REWARD_TERMS) for _ in self._signs]
         self._ball_x = 0.0
         self._dist = np.zeros(len(self.sign))
 
@@ -61,28 +67,36 @@ class RewardAccumulator:
         self._dist = np.hypot(robots[:, 0] - ball[0], robots[:, 1] - ball[1])
 
     def begin(self, ball: tuple[float, float], robots: np.ndarray) -> None:
-        self.terms[:] = 0.0
+        for row in self.terms:
+            row[:] = (0.0,) * len(row)
         self.anchor(ball, robots)
 
-    def tick(self, possession: np.ndarray, duties: np.ndarray, tick_s: float) -> None:
+    def tick(self, possession: Sequence[float], duties: np.ndarray, tick_s: float) -> None:
         """Per-tick terms: possession and energy."""
-        self.terms[:, 3] += possession * tick_s
-        # The mean square duty, as sum / n: np.mean's own arithmetic without its overhead.
-        self.terms[:, 4] -= (duties * duties).sum(axis=1) / duties.shape[1] * tick_s
+        for row, held, wheels in zip(self.terms, possession, duties.tolist(), strict=True):
+            row[3] += held * tick_s
+            square = 0.0
+            for duty in wheels:
+                square += duty * duty
+            # The mean square duty, as sum / n (np.mean's arithmetic).
+            row[4] -= square / len(wheels) * tick_s
 
     def goal(self, team_sign: float) -> None:
         """A goal by the team of sign ``team_sign`` (+1 blue, −1 yellow)."""
-        self.terms[:, 0] += np.where(self.sign == team_sign, 1.0, -1.0)
+        for row, sign in zip(self.terms, self._signs, strict=True):
+            row[0] += 1.0 if sign == team_sign else -1.0
 
     def close(self, ball: tuple[float, float], robots: np.ndarray) -> None:
         """Shaping up to here (before a restart, or at the step's end)."""
-        self.terms[:, 1] += self.sign * (ball[0] - self._ball_x)
+        progress = float(ball[0] - self._ball_x)
         dist = np.hypot(robots[:, 0] - ball[0], robots[:, 1] - ball[1])
-        self.terms[:, 2] += self._dist - dist
+        closer = (self._dist - dist).tolist()
+        for row, sign, dc in zip(self.terms, self._signs, closer, strict=True):
+            row[1] += sign * progress
+            row[2] += dc
 
     def rewards(self) -> np.ndarray:
-        return self.terms @ self.weights
+        return np.array(self.terms) @ self.weights
 
     def term_dicts(self) -> list[dict[str, float]]:
-        return [{name: float(v) for name, v in zip(REWARD_TERMS, row, strict=True)}
-                for row in self.terms]
+        return [dict(zip(REWARD_TERMS, row, strict=True)) for row in self.terms]

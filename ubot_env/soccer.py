@@ -345,14 +345,14 @@ class UbotSoccer2v2(ParallelEnv):
         ball = world.ball_state()[:2]
         poses = world.robot_poses()
         acc.begin(ball, poses)
-        possession = np.zeros(4)
+        possession = [0.0] * 4
         for _ in range(self.decision_ticks):
             arena.step(self._substeps_per_tick)
             self._match_ticks += 1
             for listener in tick_listeners:
                 listener(self)
             for i in range(4):
-                possession[i] = world.ball_sensor(i)
+                possession[i] = float(world.ball_sensor(i))
             team_server.note_statuses()
             acc.tick(possession, world.duties, tick_s)
             ball = world.ball_state()[:2]
