@@ -213,6 +213,7 @@ EXTRAS: dict[str, dict[str, str]] = {
     "field": {"serial": "pyserial", "google.protobuf": "protobuf"},
     "scale": {"ray": "ray"},
     "ecosystem": {"torchrl": "torchrl", "tensordict": "tensordict", "supersuit": "supersuit"},
+    "peers": {"vmas": "vmas"},
     "native": {"mypy": "mypy"},
     "dev": {"pyinstrument": "pyinstrument"},
 }
