@@ -22,7 +22,8 @@ self-play, robot-decisions per second while collecting and overall (updates
 included); env ``reset`` time; and a pyinstrument profile of the env step with
 baseline actions (``--profile``, an HTML file, the top of it printed).
 Goals (issue 8): the full stack ≥ 100× real time on one core; PPO ≥ 3000
-robot-decisions/s over both cores.
+robot-decisions/s over both cores. The 2v2 env beside VMAS and rSoccer, in one run:
+``python -m ubot_cli.bench_peers`` (docs/performance.md).
 """
 
 from __future__ import annotations

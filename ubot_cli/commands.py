@@ -6,7 +6,8 @@ row, and a test holds the two to each other. Each command imports its tool insid
 :func:`ubot_cli.cli.run_module`'s guard, so a tool whose optional extra is not installed says
 which one in one line (exit 2) instead of a ``ModuleNotFoundError``. The developers' tools
 (``build_native``, ``calibrate_paper``, ``fault_table``, ``bench_physics``, ``bench_arena``,
-``bench_env``, ``bench_firmware``, ``bench_sysid``) stay ``python -m ubot_cli.<module>`` only.
+``bench_env``, ``bench_firmware``, ``bench_sysid``, ``bench_peers``) stay
+``python -m ubot_cli.<module>`` only.
 """
 
 from __future__ import annotations

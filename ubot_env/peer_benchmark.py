@@ -104,6 +104,7 @@ class Worker:
             self.close()
             raise PeerUnavailable(f"{python} could not make it: {hello['error']}")
         self.step_s, self.version = float(hello["step_s"]), str(hello["version"])
+        self.cores = hello.get("cores")  # where it pinned itself
 
     def _answer(self) -> dict:
         line = self._process.stdout.readline()

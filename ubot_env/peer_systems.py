@@ -173,9 +173,10 @@ MAKERS: dict[str, Callable[[int], System]] = {
 
 def serve(argv: list[str]) -> None:
     """The worker: ``SYSTEM SEED CORE`` (CORE ``-`` for none). It pins itself, makes the
-    system and answers on its stdout, one JSON line each: first ``{"step_s", "version"}``
-    (or ``{"error"}``), then ``{"wall_s"}`` for every ``{"steps": n}`` line on its stdin,
-    until stdin closes. Whatever the simulator prints goes to stderr."""
+    system and answers on its stdout, one JSON line each: first ``{"step_s", "version",
+    "cores"}`` (the cores it runs on) or ``{"error"}``, then ``{"wall_s"}`` for every
+    ``{"steps": n}`` line on its stdin, until stdin closes. Whatever the simulator prints
+    goes to stderr."""
     channel = os.fdopen(os.dup(1), "w", buffering=1)
     os.dup2(2, 1)
     name, seed, core = argv
@@ -187,7 +188,9 @@ def serve(argv: list[str]) -> None:
                else f"{type(error).__name__}: {error}")
         channel.write(json.dumps({"error": why}) + "\n")
         return
-    channel.write(json.dumps({"step_s": system.step_s, "version": system.version}) + "\n")
+    cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
+    channel.write(json.dumps({"step_s": system.step_s, "version": system.version,
+                              "cores": cores}) + "\n")
     for line in sys.stdin:
         wall = system.run(int(json.loads(line)["steps"]))
         channel.write(json.dumps({"wall_s": wall}) + "\n")

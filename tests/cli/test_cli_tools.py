@@ -21,6 +21,8 @@ BAD_TOOLS = [
     ("ubot_cli.bench_env", ["--vision", "xray"], ["--vision", "xray"]),
     ("ubot_cli.bench_env", ["--seconds", "0.1"], ["--seconds", "at least 1"]),
     ("ubot_cli.bench_firmware", ["--periods", "0"], ["--periods", "at least 1"]),
+    ("ubot_cli.bench_peers", ["--rounds", "0"], ["--rounds", "at least 1"]),
+    ("ubot_cli.bench_peers", ["--json", "peers.txt"], ["--json", ".json"]),
     ("ubot_cli.soak", ["--ticks", "0"], ["--ticks", "at least 1"]),
     ("ubot_cli.soak", ["--duration", "0.01"], ["--duration", "20 ms ticks"]),
     ("ubot_cli.soak", ["--blue", "nosuch"], ["--blue", "nosuch"]),
