@@ -150,7 +150,11 @@ def rsoccer_vss(seed: int) -> System:
     env = gym.make("VSS-v0", apply_api_compatibility=True, disable_env_checker=True)
     env.reset()
     env.action_space.seed(seed)
+    # gym's compatibility wrapper is the unwrapped env; rSoccer's own is inside it. Its
+    # time_step (0.025 s in VSS-v0) is read, never assumed: a peer that changed its step
+    # must not be timed against the old one
     inner = getattr(env.unwrapped, "env", env.unwrapped)
+    step_s = float(inner.time_step)
 
     def run(steps: int) -> float:
         actions = [env.action_space.sample() for _ in range(steps)]
@@ -164,7 +168,7 @@ def rsoccer_vss(seed: int) -> System:
                 start = perf_counter()
         return wall + perf_counter() - start
 
-    return System(float(getattr(inner, "time_step", 0.025)), _version("rsoccer-gym"), run)
+    return System(step_s, _version("rsoccer-gym"), run)
 
 
 MAKERS: dict[str, Callable[[int], System]] = {

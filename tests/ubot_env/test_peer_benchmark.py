@@ -152,3 +152,27 @@ def test_pinned_restores_the_cores_it_found() -> None:
     with peer_benchmark.pinned(core):
         assert os.sched_getaffinity(0) == {core}
     assert os.sched_getaffinity(0) == before
+
+
+REAL_PEERS = [  # name, the variable naming its python, one step's simulated seconds, package
+    ("rsoccer", "UBOT_RSOCCER_PYTHON", 0.025, "rsoccer-gym"),  # 5 ODE substeps of 5 ms
+    ("vmas", "UBOT_VMAS_PYTHON", 0.1, "vmas"),  # football's world.dt
+]
+
+
+@pytest.mark.parametrize(("name", "variable", "step_s", "package"), REAL_PEERS,
+                         ids=[peer[0] for peer in REAL_PEERS])
+def test_a_real_peer_steps_with_its_own_step_length(name, variable, step_s, package) -> None:
+    """The peers themselves, where they are built (docs/performance.md, 'Building the
+    peers') and the variable names the python of their venv: the real-time factors stand
+    on these step lengths."""
+    python = os.environ.get(variable)
+    if not python:
+        pytest.skip(f"{variable} is not set (the python of a venv with {package})")
+    system = open_system(name, 0, None, python)
+    try:
+        assert system.step_s == pytest.approx(step_s)
+        assert system.version.startswith(f"{package} ")
+        assert 0 < system.run(20) < 30.0
+    finally:
+        system.close()
