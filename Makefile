@@ -11,7 +11,7 @@ EXTRAS ?= train,tune,render,field,scale,ecosystem,native,dev
 PY_VERSION ?= 3.12
 NO_TORCH_EXTRAS ?= tune,render,field,native,dev
 
-.PHONY: demo paper physics-demo native test test-pure test-slow test-all test-py wheel-check lint bench proto clean
+.PHONY: demo paper physics-demo native test test-pure test-slow test-all test-py wheel-check lint bench peers bench-peers proto clean
 
 # torch==2.13.0 goes in first: it is the CPU build on this machine's disk, and a
 # plain or open-ended torch requirement would pull a multi-GB CUDA build.
@@ -78,6 +78,16 @@ lint: $(STAMP)
 bench: native
 	$(PY) -m ubot_cli.bench --json out/bench.json
 	$(PY) -m ubot_cli.bench_firmware
+
+# The peers (rSoccer, VMAS), each in a venv of its own under $(PEERS) (docs/performance.md),
+# and the 2v2 env measured beside them in one run.
+PEERS ?= out/peers
+peers:
+	benchmarks/peers/build_peers.sh $(PEERS)
+
+bench-peers: native peers
+	$(PY) -m ubot_cli.bench_peers --rsoccer-python $(PEERS)/rsoccer-venv/bin/python \
+	    --vmas-python $(PEERS)/vmas-venv/bin/python --json out/bench_peers.json
 
 # The SSL-Vision and SSL game-controller messages' Python modules from our .protos
 # (grpcio-tools' protoc, in the dev extra); the results are committed, and a test checks
