@@ -190,10 +190,13 @@ class World:
         self.dribbler = np.zeros(n)  # dribbler duty 0..1
         self._encoders = np.zeros((n, 3), dtype=np.int64)
         self._forces = np.zeros((n + 1, 3))
-        self._last_kick_ms = np.full(n, -10**9, dtype=np.int64)
+        self._last_kick_ms = [-10**9] * n  # when each last kicked, ms
         # Ball speed per force level, m/s, from each robot's kicker model and battery.
         self._kick_speeds = [rp.kicker.ball_speeds(rp.battery, bp.mass)
                              for rp in self.robot_params]
+        # Shortest time between kicks per robot, ms (the kicker's recharge_time, worked
+        # out once: a policy may ask for a kick every tick).
+        self._recharge_ms = [rp.kicker.recharge_time * 1000.0 for rp in self.robot_params]
         self.kicks: list[tuple[int, int, int, float]] = []  # (time ms, robot, level, speed)
         self._substeps = 0
         self._substep_ms = timing.substep_ms
@@ -350,14 +353,14 @@ class World:
         robot's heading at the level's speed relative to the robot's mouth: the speed
         ``ubot_env.kicker`` computes for this robot's driver, solenoid and battery.
         """
-        kicker = self.robot_params[robot].kicker
         if level <= 0:
             return False
-        now = self.time_ms
-        if now - self._last_kick_ms[robot] < kicker.recharge_time * 1000.0:
+        now = self._time_ms
+        if now - self._last_kick_ms[robot] < self._recharge_ms[robot]:
             return False
         self._last_kick_ms[robot] = now
         rp = self.robot_params[robot]
+        kicker = rp.kicker
         x, y, theta = self._pose_raw(robot)
         b = self._bodies[self.n_robots]
         cv = self._layout[2]
@@ -501,6 +504,7 @@ class World:
                                 params.ball_sensor_range)
         self._kick_speeds[robot] = params.kicker.ball_speeds(params.battery,
                                                              self.params.ball.mass)
+        self._recharge_ms[robot] = params.kicker.recharge_time * 1000.0
         robots = list(self.robot_params)
         robots[robot] = params
         self.robot_params = tuple(robots)
