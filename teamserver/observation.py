@@ -355,12 +355,14 @@ class ActionCodec:
         return f"ActionCodec(absolute, ±{self.scale_x} m × ±{self.scale_y} m)"
 
     def decode(self, action: np.ndarray) -> TeamCommand:
-        a = np.clip(action, -1.0, 1.0)
-        k = float(a[3])
+        # Each value clipped to [−1, 1] as np.clip does (−0.0 stays −0.0), on Python floats:
+        # for six numbers, numpy's call costs more than the comparisons.
+        x, y, theta, k, force, dribbler = (
+            -1.0 if v < -1.0 else 1.0 if v > 1.0 else float(v)
+            for v in np.asarray(action, dtype=np.float64).tolist())
         kick = KICK_CHOICES[0 if k < -1 / 3 else 1 if k < 1 / 3 else 2]
-        return TeamCommand(float(a[0]) * self.scale_x, float(a[1]) * self.scale_y,
-                           float(a[2]) * math.pi, kick,
-                           int(round(1 + (float(a[4]) + 1) * 4)), bool(a[5] > 0))
+        return TeamCommand(x * self.scale_x, y * self.scale_y, theta * math.pi, kick,
+                           int(round(1 + (force + 1) * 4)), dribbler > 0)
 
     def encode_absolute(self, command: TeamCommand, own_pose: Pose) -> np.ndarray:
         """The action for an absolute team-frame target, whichever mode the codec is in:

@@ -11,6 +11,7 @@ it, so a policy sees, and may say, exactly the same things in both.
 
 from __future__ import annotations
 
+import math
 import numbers
 import reprlib
 from collections.abc import Mapping, Sequence
@@ -29,6 +30,8 @@ from teamserver.observation import (
     VisionTracker,
 )
 from teamserver.team_frame import TEAM_SIGN, TEAMS
+
+_INF = math.inf
 
 AGENTS = ("blue_0", "blue_1", "yellow_0", "yellow_1")  # the vision frames' robot order
 
@@ -72,11 +75,13 @@ def check_action(agent: str, action: Any) -> np.ndarray:
     if a.shape != (ACTION_SIZE,):
         raise ValueError(f"{agent}: action must have shape ({ACTION_SIZE},) "
                          f"(got shape {a.shape})")
-    bad = ~np.isfinite(a)
-    if bad.any():
-        names = [ACTION_FIELDS[k][0] for k in np.flatnonzero(bad)]
-        raise ValueError(f"{agent}: action has non-finite values in {', '.join(names)} "
-                         f"(got {a.tolist()})")
+    # On Python floats: for six numbers, a loop costs less than numpy's isfinite and any.
+    values = a.tolist()
+    for v in values:
+        if not -_INF < v < _INF:
+            names = [ACTION_FIELDS[k][0] for k, v in enumerate(values) if not -_INF < v < _INF]
+            raise ValueError(f"{agent}: action has non-finite values in {', '.join(names)} "
+                             f"(got {values})")
     return a
 
 
