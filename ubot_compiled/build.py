@@ -36,6 +36,7 @@ COMPILED_MODULES = (
     "controllers.packets",  # the codec; its value classes stay in packet_types
     "controllers.link",
     "controllers.firmware",
+    "ubot_env.random_draws",  # the links' jitter: one draw per radio write
     "ubot_env.bluetooth_link",
     "ubot_env.sim_hal",
     "teamserver.client",

@@ -29,7 +29,7 @@ import numpy as np
 from mypy_extensions import mypyc_attr
 
 from ubot_env.link_params import BITS_PER_BYTE, LinkParams  # noqa: F401 - re-exported
-from ubot_env.random_draws import integer_draws
+from ubot_env.random_draws import IntegerDraws, integer_draws
 
 NEVER_US: Final = 1 << 62  # µs; "no bytes in flight", later than any simulation time
 
@@ -50,7 +50,7 @@ class LinkChannel:
         self.params = params
         self.rng = rng
         self._draws_rng: np.random.Generator | None = None  # the generator _draws is for
-        self._draws: Callable[[int], int] | None = None
+        self._draws: IntegerDraws | None = None
         self._queue: deque[tuple[int, bytes]] = deque()  # (arrival µs, bytes)
         self._wire_free_us = 0
         self._last_arrival_us = 0

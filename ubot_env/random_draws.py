@@ -14,14 +14,14 @@ as the same function of the copied generator (an env copies exactly, see ``ubot_
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable
+from typing import Any, Final
 
 import numpy as np
 
-_U32 = 0xFFFFFFFF
+_U32: Final = 0xFFFFFFFF
 
 
-def integer_draws(rng: np.random.Generator) -> Callable[[int], int]:
+def integer_draws(rng: np.random.Generator) -> IntegerDraws:
     """``draw(n)``, equal to ``int(rng.integers(0, n))`` and advancing ``rng`` alike."""
     return IntegerDraws(rng)
 
@@ -29,40 +29,31 @@ def integer_draws(rng: np.random.Generator) -> Callable[[int], int]:
 class IntegerDraws:
     """``integer_draws(rng)``: a callable that pickles as itself for the unpickled ``rng``.
 
-    The draw itself is a closure over the bit generator's cffi handles, which do not pickle;
-    a copy builds its own from the copied generator (whose state, the 32-bit half numpy
-    holds back included, travels with it)."""
+    The draw works through the bit generator's cffi handles, which do not pickle; a copy
+    takes its own from the copied generator (whose state, the 32-bit half numpy holds
+    back included, travels with it). The draw is the call itself, not a call on to a
+    closure: the links make one per radio write."""
 
-    __slots__ = ("rng", "_draw")
+    __slots__ = ("rng", "_next_uint32", "_state")
 
-    def __init__(self, rng: np.random.Generator) -> None:
+    def __init__(self, rng: np.random.Generator, check: bool = True) -> None:
+        """``check=False`` takes the cffi interface untested (``_reproduces_numpy`` does)."""
         self.rng = rng
-        if _reproduces_numpy(type(rng.bit_generator)):
-            self._draw = _lemire(rng, rng.bit_generator)
-        else:  # pragma: no cover - another numpy
-            self._draw = functools.partial(_numpy_draw, rng)
+        self._next_uint32: Any = None  # None: numpy's own rng.integers
+        self._state: Any = None
+        if not check or _reproduces_numpy(type(rng.bit_generator)):
+            interface = rng.bit_generator.cffi
+            self._next_uint32, self._state = interface.next_uint32, interface.state
 
     def __call__(self, n: int) -> int:
-        return self._draw(n)
-
-    def __reduce__(self) -> tuple[type[IntegerDraws], tuple[np.random.Generator]]:
-        return IntegerDraws, (self.rng,)
-
-
-def _numpy_draw(rng: np.random.Generator, n: int) -> int:
-    return int(rng.integers(0, n))
-
-
-def _lemire(rng: np.random.Generator, bit_generator: np.random.BitGenerator
-            ) -> Callable[[int], int]:
-    interface = bit_generator.cffi
-    next_uint32, state = interface.next_uint32, interface.state
-
-    def draw(n: int) -> int:
-        if not 1 < n <= _U32:  # numpy draws nothing for n = 1, and 64 bits for larger n
-            return int(rng.integers(0, n))
+        next_uint32 = self._next_uint32
+        if next_uint32 is None or not 1 < n <= _U32:
+            # Another numpy, or an n numpy draws differently: nothing for n = 1, 64 bits
+            # for larger n.
+            return int(self.rng.integers(0, n))
         # numpy's buffered_bounded_lemire_uint32 with rng = n - 1.
-        m = next_uint32(state) * n
+        state = self._state
+        m: int = next_uint32(state) * n
         leftover = m & _U32
         if leftover < n:
             threshold = (_U32 + 1 - n) % n
@@ -71,7 +62,8 @@ def _lemire(rng: np.random.Generator, bit_generator: np.random.BitGenerator
                 leftover = m & _U32
         return m >> 32
 
-    return draw
+    def __reduce__(self) -> tuple[type[IntegerDraws], tuple[np.random.Generator]]:
+        return IntegerDraws, (self.rng,)
 
 
 @functools.cache
@@ -79,7 +71,7 @@ def _reproduces_numpy(kind: type[np.random.BitGenerator]) -> bool:
     """Whether draws through the cffi interface equal numpy's for this bit generator."""
     try:
         ours, theirs = np.random.Generator(kind(20150)), np.random.Generator(kind(20150))
-        draw = _lemire(ours, ours.bit_generator)
+        draw = IntegerDraws(ours, check=False)
     except Exception:  # pragma: no cover - no cffi, or a bit generator without a seed
         return False
     # Small and large ranges, one whose rejection threshold bites, and other draws between.

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,7 +29,7 @@ from controllers.param_checks import (
     require_range,
 )
 from teamserver.vision import VisionFrame  # noqa: F401 - re-exported: what the server delivers
-from ubot_env.random_draws import integer_draws
+from ubot_env.random_draws import IntegerDraws, integer_draws
 
 NEVER_MS = 1 << 62  # ms; "no frame in flight", later than any simulation time
 
@@ -128,7 +127,7 @@ class VisionServer:
         self.n_robots = n_robots
         self.rng = rng
         self._draws_rng: np.random.Generator | None = None  # the generator _draws is for
-        self._draws: Callable[[int], int] | None = None
+        self._draws: IntegerDraws | None = None
         self._in_flight: deque[VisionFrame] = deque()
         self._frame = 0  # frames captured so far
         self._epoch_ms = 0  # capture times count from here
