@@ -35,6 +35,8 @@ from ubot_env.field import add_field
 from ubot_env.params import RobotParams, WorldParams
 
 _INF = math.inf
+_PI = math.pi
+_TWO_PI = 2 * math.pi
 ROBOT_COLLISION = 10
 BALL_COLLISION = 11
 
@@ -210,7 +212,6 @@ class World:
             dtype=np.int64,
         )
         self._ca, self._cp, self._cv, self._cw = (int(c) for c in self._layout)
-        self._pose_columns = np.array([self._cp, self._cp + 1, self._ca])
         self._ball_radius = bp.radius
         # (front offset m, half the mouth's width m, ball sensor range m) per robot
         self._mouth_c = [(rp.front_offset, rp.mouth_width / 2, rp.ball_sensor_range)
@@ -414,11 +415,16 @@ class World:
         return b[robot, cp], b[robot, cp + 1], b[robot, self._ca]
 
     def robot_poses(self) -> np.ndarray:
-        """True poses of all robots, (n, 3): x m, y m, θ rad wrapped to (−π, π]."""
-        out = self._bodies[:self.n_robots].take(self._pose_columns, axis=1)
-        theta = out[:, 2]
-        np.subtract(np.remainder(theta + np.pi, 2 * np.pi), np.pi, out=theta)
-        return out
+        """True poses of all robots, (n, 3): x m, y m, θ rad wrapped to [−π, π).
+
+        On Python floats, one array made at the end: the referee, the rewards and the
+        camera ask for them every tick. Python's float ``%`` is numpy's ``remainder``
+        (fmod, then the divisor's sign), so θ gets the same bits as in numpy."""
+        b, ca, cp = self._cells, self._ca, self._cp
+        flat: list[float] = []
+        for i in range(self.n_robots):
+            flat += (b[i, cp], b[i, cp + 1], (b[i, ca] + _PI) % _TWO_PI - _PI)
+        return np.array(flat).reshape(self.n_robots, 3)
 
     def ball_at_mouth(self, robot: int, gap: float = 0.002) -> tuple[float, float]:
         """Where the ball sits in a robot's mouth, ``gap`` (m) clear of its flat face."""
