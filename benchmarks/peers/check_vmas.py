@@ -1,4 +1,6 @@
-import torch, vmas
+import torch
+import vmas
+
 torch.set_num_threads(1)
 env = vmas.make_env("football", num_envs=1, device="cpu", continuous_actions=True, seed=0,
                     n_blue_agents=2, n_red_agents=2, ai_red_agents=False)
