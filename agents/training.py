@@ -75,6 +75,7 @@ FIXED_BY_THE_MODEL = ("algorithm", "net_arch", "log_std_init", "prior", "residua
                       "imitation_round_matches", "imitation_beta", "features", "activation")
 FEATURES = ("plain", "ego")  # what the layers see: the scaled observation, or it + EgoFeatures
 ACTIVATIONS = ("tanh", "relu")
+ENV_OPTIONS = ("command_rate", "dribbler_level", "warmup_ticks", "robots")
 
 
 def team_problem(spec: object) -> str | None:
@@ -108,6 +109,11 @@ class TrainConfig:
     relative_reach: float = 1.0  # m; the largest offset a relative target can ask for
     decision_ticks: int = 5  # 20 ms firmware ticks per decision (5: every 100 ms)
     goal_ends_episode: bool = False  # a goal ends the training episode (else: kick-off)
+    # the env's other settings, as UbotSoccer2v2 takes them (ENV_OPTIONS): command_rate
+    # (team-server commands per s), dribbler_level (1..9), warmup_ticks, robots (a robot
+    # file from ubot_cli.calibrate, or four: every match is played by those robots). For
+    # training and its imitation matches; the evaluations play the env as it ships.
+    env_options: dict = field(default_factory=dict)
     # whom it plays: a team for make_team, "self" (self-play: it plays both teams, four
     # robot-decisions a step), or a curriculum [[until_step, team], ...]
     opponent: str = "baseline"
@@ -190,6 +196,7 @@ class TrainConfig:
         for name in ("relative_targets", "goal_ends_episode"):
             require(self, name, isinstance(getattr(self, name), bool), "must be true or false")
         require_int(self, "decision_ticks", 1)
+        self._check_env_options()
         require_non_negative(self, "ent_coef", "vf_coef")
         if isinstance(self.log_std_init, list | tuple):
             require(self, "log_std_init", len(self.log_std_init) == ACTION_SIZE and all(
@@ -304,10 +311,38 @@ class TrainConfig:
 
         return self.decision_ticks * WorldParams().timing.tick_ms / 1000.0
 
+    def _check_env_options(self) -> None:
+        options = self.env_options
+        require(self, "env_options", isinstance(options, dict), "must be a table of settings")
+        unknown = sorted(set(options) - set(ENV_OPTIONS))
+        require(self, "env_options", not unknown, f"has unknown settings {unknown}; the "
+                f"settings are {', '.join(ENV_OPTIONS)} (the others are fields of their own)")
+
+        def integer(name: str, low: int, high: float = math.inf) -> None:
+            value = options[name]
+            require(self, "env_options", isinstance(value, int) and not isinstance(value, bool)
+                    and low <= value <= high, f"{name} must be an integer in [{low}, {high}] "
+                    f"(got {value!r})")
+
+        for name, low, high in (("command_rate", 1, math.inf), ("dribbler_level", 1, 9),
+                                ("warmup_ticks", 0, math.inf)):
+            if name in options:
+                integer(name, low, high)
+        if "robots" in options:
+            robots = options["robots"]
+            files = [robots] if isinstance(robots, str) else robots
+            require(self, "env_options", isinstance(files, list | tuple) and len(files) in (1, 4)
+                    and all(isinstance(f, str) and os.path.isfile(f) for f in files),
+                    f"robots must be a robot file or a list of four (got {robots!r}: not "
+                    f"every one is a file)")
+
     def env_kwargs(self) -> dict:
         from ubot_env.referee import MatchRules
 
-        return {"vision": self.vision,
+        options = dict(self.env_options)
+        if isinstance(options.get("robots"), list | tuple) and len(options["robots"]) == 1:
+            options["robots"] = options["robots"][0]
+        return {**options, "vision": self.vision,
                 "rules": MatchRules(duration_s=self.match_s,
                                     goal_ends_episode=self.goal_ends_episode),
                 "reward_weights": RewardWeights(**self.reward), "prior": self.prior,
@@ -516,7 +551,9 @@ def clone_baseline(model: Any, config: TrainConfig, out: Path) -> dict:
     is evaluated first; ``imitation.json`` has the losses and scores round by round."""
     from agents.imitation import Demonstrations, clone_into, collect_demonstrations
 
-    env_kwargs = {"vision": config.vision, "relative_targets": config.relative_targets,
+    options = {k: v for k, v in config.env_kwargs().items() if k in ENV_OPTIONS}
+    env_kwargs = {**options, "vision": config.vision,
+                  "relative_targets": config.relative_targets,
                   "relative_reach": config.relative_reach,
                   "decision_ticks": config.decision_ticks}
 

@@ -46,7 +46,8 @@ def test_bad_settings_fail_at_construction_naming_them(bad, match) -> None:
 BAD_VALUE = {
     "algorithm": "DQN", "total_steps": 0, "n_envs": "4", "seed": -1, "vision": "x-ray",
     "match_s": 0.0, "relative_targets": "yes", "relative_reach": 0.0, "decision_ticks": 0,
-    "goal_ends_episode": 1, "eval_opponent": "nobody", "opponent": "nobody",
+    "goal_ends_episode": 1, "env_options": {"gravity": 9.81}, "eval_opponent": "nobody",
+    "opponent": "nobody",
     "curriculum": [[10, "nobody"]], "league_every": -5,
     "league_size": 0, "league_share": 1.5, "prior": "champion", "residual_scale": [0.1] * 5,
     "critic_warmup_rollouts": 1.5, "start_from": "no/such/policy.zip", "imitation_matches": -1,
@@ -73,7 +74,11 @@ def test_every_field_is_checked_at_construction_naming_it() -> None:
     for name, value in [("opponent", 3), ("net_arch", []), ("net_arch", "256"),
                         ("curriculum", "still"), ("curriculum", [[-1, "still"]]),
                         ("reward", [1.0]), ("vision", None), ("opponent", "missing/p.zip"),
-                        ("log_std_init", [-1.0] * 5), ("log_std_init", [-1.0] * 5 + [None])]:
+                        ("log_std_init", [-1.0] * 5), ("log_std_init", [-1.0] * 5 + [None]),
+                        ("env_options", {"dribbler_level": 10}),
+                        ("env_options", {"command_rate": 0}), ("env_options", []),
+                        ("env_options", {"robots": ["a.json", "b.json"]}),
+                        ("env_options", {"robots": "no/such/robot.json"})]:
         with pytest.raises(ParameterError, match=rf"TrainConfig\.{name}\b"):
             TrainConfig(**{name: value})
 
@@ -222,6 +227,27 @@ def test_a_run_may_start_from_a_policy_file_with_noise_per_action_dimension(tmp_
     with pytest.raises(ValueError, match="start_from: .* another network"):
         build_model(other, venv, None)
     venv.close()
+
+
+def test_the_env_options_reach_the_training_matches(tmp_path) -> None:
+    from ubot_env.params import RobotParams
+    from ubot_env.sysid import robot_file
+
+    path = tmp_path / "robot.json"
+    path.write_text(robot_file.robot_file_text(RobotParams()))
+    config = TrainConfig(opponent="still", env_options={
+        "dribbler_level": 4, "command_rate": 30, "warmup_ticks": 2, "robots": [str(path)]},
+        **TINY)
+    kwargs = config.env_kwargs()
+    assert (kwargs["dribbler_level"], kwargs["command_rate"], kwargs["warmup_ticks"]) == \
+        (4, 30, 2)
+    assert kwargs["robots"] == str(path)  # one file: every robot is that robot
+    from agents.training_env import TeamEnv
+
+    match = TeamEnv(opponent="still", **kwargs).match
+    assert (match.dribbler_level, match.warmup_ticks) == (4, 2)
+    assert match._arena_args["command_rate"] == 30
+    assert match._arena_args["robots"] == [robot_file.read_robot_file(path)] * 4
 
 
 def test_critic_warmup_leaves_the_actor_alone(tmp_path) -> None:
