@@ -12,13 +12,16 @@ reinforcement learning from there; e.g. AlphaStar) is used here:
    baseline labels every state the learner reached, so the clone also learns
    what to do where its own mistakes take it. The labels are in the learner's
    action codec (``relative_targets``); the baseline itself always plays with
-   absolute targets, as it does when the clone is evaluated against it.
+   absolute targets, as it does when the clone is evaluated against it. Another
+   ``teacher`` (the shipped ``trained`` residual, any policy file) takes the
+   baseline's place, as labeller and as the other team: its commands are turned
+   into the learner's codec from the robot's own reported pose.
 2. :func:`clone_into` fits an SB3 actor-critic policy's mean action to those
    labels (mean squared error over the scaled observation), leaving its
    exploration noise to be set by the caller.
 
-Only observations and the baseline's actions are used: the clone sees
-nothing the baseline did not.
+Only observations and the teacher's actions are used: the clone sees
+nothing the teacher did not.
 """
 
 from __future__ import annotations
@@ -33,8 +36,8 @@ import numpy as np
 from agents.baseline import BaselineTeam
 from agents.registry import make_team
 from agents.residual import ObservationScaler
-from agents.team import TeamSpec
-from teamserver.observation import ActionCodec
+from agents.team import TeamSpec, codec_wish
+from teamserver.observation import ActionCodec, decode_observation
 from ubot_env.referee import MatchRules
 from ubot_env.soccer import UbotSoccer2v2
 
@@ -63,11 +66,14 @@ class Demonstrations:
             return cls(data["observations"], data["actions"])
 
 
-def _one_match(job: tuple[int, str | None, float, float, dict]) -> Demonstrations:
-    seed, learner, beta, duration_s, env_kwargs = job
+def _one_match(job: tuple) -> Demonstrations:
+    seed, learner, beta, duration_s, env_kwargs, *rest = job
+    teacher = rest[0] if rest else "baseline"
     from agents.training_env import _one_thread
 
     _one_thread()
+    if teacher != "baseline":
+        return _one_match_taught(seed, learner, beta, duration_s, env_kwargs, teacher)
     # The labels are in the learner's codec (env_kwargs' relative_targets, relative_reach);
     # a baseline plays with its own, absolute targets, as it does in the matches the
     # learner is evaluated in (teams read their actions per team).
@@ -116,10 +122,72 @@ def _one_match(job: tuple[int, str | None, float, float, dict]) -> Demonstration
     return Demonstrations(np.array(obs_rows, np.float32), np.array(act_rows, np.float32))
 
 
+def relabel(action: np.ndarray, observation: np.ndarray, teacher: ActionCodec,
+            learner: ActionCodec) -> np.ndarray:
+    """The teacher's ``action`` (read with its codec) as the learner's codec says it: a
+    relative target is the offset from the robot's pose in its last status packet, the pose
+    the env adds it to."""
+    me = decode_observation(observation).me
+    command = teacher.decode(np.asarray(action, np.float32))
+    return learner.encode_absolute(command, (me.x, me.y, me.theta))
+
+
+def _one_match_taught(seed: int, learner: str | None, beta: float, duration_s: float,
+                      env_kwargs: dict, teacher: str) -> Demonstrations:
+    """:func:`_one_match` with another teacher than the baseline (a policy file, the shipped
+    ``trained`` residual): it plays with its own codec, and its labels are its commands
+    turned into the learner's codec from the robot's own reported pose, as the env reads a
+    relative target."""
+    label_codec = (bool(env_kwargs.get("relative_targets", False)),
+                   float(env_kwargs.get("relative_reach", 1.0)))
+    env = UbotSoccer2v2(rules=MatchRules(duration_s=duration_s),
+                        **{**env_kwargs, "relative_targets": False, "relative_reach": 1.0})
+    rng = np.random.default_rng(seed)
+    observations, _ = env.reset(seed=seed)
+    scaler = ObservationScaler(env.field)
+    learner_codec = ActionCodec(env.field, *label_codec)
+    teachers = {team: make_team(teacher) for team in ("blue", "yellow")}
+    teacher_codec = ActionCodec(env.field, *codec_wish(teachers["blue"]))
+    learner_team = ("blue", "yellow")[int(rng.integers(2))] if learner else None
+    for k, (team, taught) in enumerate(teachers.items()):
+        env.set_codec(team, *(label_codec if team == learner_team else codec_wish(taught)))
+        taught.reset(dataclasses.replace(TeamSpec.of(env, team), codec=teacher_codec),
+                     seed * 2 + k)
+    player = None
+    if learner:
+        player = make_team(learner)
+        player.reset(TeamSpec.of(env, learner_team), seed)
+    obs_rows, act_rows = [], []
+    while env.agents:
+        actions = {}
+        for team, taught in teachers.items():
+            mine = {a: o for a, o in observations.items() if a.startswith(team)}
+            said = taught.act(mine)
+            labels = {}
+            for agent in sorted(mine):
+                if agent not in said:
+                    continue  # the teacher sent this robot nothing: no label
+                labels[agent] = relabel(said[agent], mine[agent], teacher_codec, learner_codec)
+                obs_rows.append(scaler(mine[agent]))
+                act_rows.append(labels[agent])
+            if team != learner_team:
+                actions.update(said)
+            elif rng.random() >= beta:
+                actions.update(player.act(mine))
+            else:
+                actions.update(labels)
+        observations, *_ = env.step(actions)
+    env.close()
+    return Demonstrations(np.array(obs_rows, np.float32), np.array(act_rows, np.float32))
+
+
 def collect_demonstrations(matches: int, seed: int = 0, learner: str | None = None,
                            beta: float = 0.0, duration_s: float = 120.0, workers: int = 2,
-                           progress: Any = None, **env_kwargs: Any) -> Demonstrations:
-    """Baseline-labelled samples from ``matches`` matches (see the module docstring).
+                           progress: Any = None, teacher: str = "baseline",
+                           **env_kwargs: Any) -> Demonstrations:
+    """Teacher-labelled samples from ``matches`` matches (see the module docstring); the
+    teacher is the baseline, or any team ``make_team`` makes (the shipped ``trained``
+    residual, a policy file), which plays with its own action codec.
 
     ``progress(done, total)`` is called as matches finish.
     """
@@ -127,7 +195,8 @@ def collect_demonstrations(matches: int, seed: int = 0, learner: str | None = No
         raise ValueError(f"matches must be >= 1 (got {matches})")
     if not 0.0 <= beta <= 1.0:
         raise ValueError(f"beta must be in [0, 1] (got {beta})")
-    jobs = [(seed + i, learner, beta, duration_s, env_kwargs) for i in range(matches)]
+    make_team(teacher)  # a teacher that cannot be made fails here, not in a worker
+    jobs = [(seed + i, learner, beta, duration_s, env_kwargs, teacher) for i in range(matches)]
     parts: list[Demonstrations] = []
     if workers <= 1:
         for job in jobs:

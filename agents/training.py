@@ -71,8 +71,9 @@ ALGORITHMS = ("PPO", "A2C", "SAC", "TD3")
 ON_POLICY = ("PPO", "A2C")
 # What the model was built with: a resumed run cannot change these.
 FIXED_BY_THE_MODEL = ("algorithm", "net_arch", "log_std_init", "prior", "residual_scale",
-                      "start_from", "imitation_matches", "imitation_epochs", "imitation_rounds",
-                      "imitation_round_matches", "imitation_beta", "features", "activation")
+                      "start_from", "imitation_matches", "imitation_teacher", "imitation_epochs",
+                      "imitation_rounds", "imitation_round_matches", "imitation_beta", "features",
+                      "activation")
 FEATURES = ("plain", "ego")  # what the layers see: the scaled observation, or it + EgoFeatures
 ACTIVATIONS = ("tanh", "relu")
 ENV_OPTIONS = ("command_rate", "dribbler_level", "warmup_ticks", "robots")
@@ -133,6 +134,9 @@ class TrainConfig:
     # or a clone: before RL, fit the actor to the baseline's decisions in this many matches
     imitation_matches: int = 0
     imitation_epochs: int = 20
+    # whom the clone imitates: the baseline, or any team make_team makes ("trained", the
+    # shipped residual; a policy file)
+    imitation_teacher: str = "baseline"
     # then DAgger: rounds that play the clone (the baseline driving a share imitation_beta of
     # the decisions, halved each round) while a shadow baseline labels what it met, and refit
     imitation_rounds: int = 0
@@ -182,6 +186,8 @@ class TrainConfig:
                      "imitation_rounds"):
             require_int(self, name, 0)
         require_int(self, "imitation_round_matches", 1)
+        problem = team_problem(self.imitation_teacher)
+        require(self, "imitation_teacher", problem is None, str(problem))
         require_range(self, "imitation_beta", 0.0, 1.0)
         require(self, "imitation_rounds", not self.imitation_rounds or self.imitation_matches,
                 "needs imitation_matches > 0 (DAgger refines a clone)")
@@ -571,7 +577,9 @@ def clone_baseline(model: Any, config: TrainConfig, out: Path) -> dict:
     def collect(matches: int, seed: int, **kwargs: Any) -> Demonstrations:
         start = time.perf_counter()
         demos = collect_demonstrations(matches, seed=seed, duration_s=config.match_s,
-                                       workers=config.eval_workers, **kwargs, **env_kwargs)
+                                       workers=config.eval_workers,
+                                       teacher=config.imitation_teacher, **kwargs,
+                                       **env_kwargs)
         _say(f"imitation: {len(demos):,} samples from {matches} matches in "
              f"{time.perf_counter() - start:.0f} s")
         return demos

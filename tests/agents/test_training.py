@@ -51,7 +51,7 @@ BAD_VALUE = {
     "curriculum": [[10, "nobody"]], "league_every": -5,
     "league_size": 0, "league_share": 1.5, "prior": "champion", "residual_scale": [0.1] * 5,
     "critic_warmup_rollouts": 1.5, "start_from": "no/such/policy.zip", "imitation_matches": -1,
-    "imitation_epochs": True,
+    "imitation_epochs": True, "imitation_teacher": "nobody",
     "imitation_rounds": 2, "imitation_round_matches": 0, "imitation_beta": 1.5,
     "features": "vision", "activation": "gelu",
     "reward": {"goal": "ten"}, "net_arch": [64, 0], "log_std_init": float("nan"),
@@ -323,6 +323,40 @@ def test_a_pure_recipe_clones_with_dagger_on_ego_features_and_plays(tmp_path) ->
                         rules=MatchRules(duration_s=1.0))
     result = play_match(env, make_team(str(out / "final.zip")), make_team("baseline"), seed=3)
     assert result is not None
+
+
+def test_another_teacher_labels_in_the_learners_codec() -> None:
+    # A teacher other than the baseline plays with its own (absolute) codec; its labels come
+    # in the learner's codec, offsets from the robot's own reported pose. With the baseline
+    # as that teacher, the labels are the baseline's own relative labels wherever the
+    # absolute codec did not clip its target.
+    relative = collect_demonstrations(1, seed=4, duration_s=1.0, workers=1,
+                                      relative_targets=True, relative_reach=1.5)
+    taught = collect_demonstrations(1, seed=4, duration_s=1.0, workers=1, teacher="random",
+                                    relative_targets=True, relative_reach=1.5)
+    assert taught.observations.shape == relative.observations.shape
+    assert np.all(np.abs(taught.actions) <= 1.0)
+    with pytest.raises(ValueError, match="nobody"):
+        collect_demonstrations(1, teacher="nobody")
+
+
+def test_a_teachers_command_becomes_an_offset_from_the_robots_reported_pose() -> None:
+    import math
+
+    from agents.imitation import relabel
+    from teamserver.observation import OBS_INDEX, OBS_SIZE, ActionCodec, TeamCommand
+    from ubot_env.params import FieldParams
+
+    field = FieldParams()
+    obs = np.zeros(OBS_SIZE, np.float32)
+    for key, value in (("self_status_x", 0.5), ("self_status_y", 0.2),
+                       ("self_status_cos", math.cos(0.3)), ("self_status_sin", math.sin(0.3))):
+        obs[OBS_INDEX[key]] = value
+    absolute, relative = ActionCodec(field), ActionCodec(field, True, 1.5)
+    action = absolute.encode(TeamCommand(1.0, -0.1, 0.5, "on_ball", 7, True))
+    label = relative.decode(relabel(action, obs, absolute, relative))
+    assert (label.x, label.y, label.theta) == pytest.approx((0.5, -0.3, 0.2), abs=1e-6)
+    assert (label.kick, label.kick_force, label.dribbler) == ("on_ball", 7, True)
 
 
 def test_imitation_labels_are_read_as_the_policy_reads_its_actions() -> None:
