@@ -166,6 +166,25 @@ def _field_args(ports, address, seconds: float) -> list[str]:
             "--interface", address.interface, "--no-referee", "--json"]
 
 
+def _until_delivered(field, links, timeout_s: float = 5.0) -> None:
+    """Let the running field take in what the team server sent last: the commands a link
+    recorded reach the firmware a link latency (10-30 ms of field time) later, and a loaded
+    machine can stretch that. Returns once every firmware holds its last command's target,
+    or after ``timeout_s`` (the assertions then say what is wrong)."""
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        lasts = [link.commands()[-1] if link.commands() else None for link in links]
+        if all(last is not None and np.allclose(
+                field.arena.firmwares[i].target,
+                (last.target_x, last.target_y, last.target_theta), atol=1e-3)
+               for i, last in enumerate(lasts)):
+            time.sleep(0.1)  # and nothing more comes
+            return
+        time.sleep(0.02)
+
+
 def _assert_told_to_stop(field, links, poses_then=None) -> None:
     """Each robot's last commands are the stop: a target where it is, dribbler off, no kick,
     and no vision (the policy's commands always carry some); its firmware holds it."""
@@ -227,6 +246,7 @@ def test_a_match_plays_on_through_every_bad_datagram(tmp_path) -> None:
         finally:
             stop.set()
             injector.join(5)
+        _until_delivered(field, links)
         field.stop()
     assert len(sent) == rounds * len(bad)  # all went out while the match was on
     assert result["vision"]["dropped"] == dict(Counter(sent))
@@ -272,6 +292,7 @@ def test_an_exception_mid_match_still_stops_the_robots(tmp_path, monkeypatch) ->
         with pytest.raises(RuntimeError, match="fell over"):
             team_server.main(_field_args(ports, address, 10.0))
         poses = field.arena.world.robot_poses().copy()
+        _until_delivered(field, links)
         field.stop()
     _assert_told_to_stop(field, links, poses)
 
@@ -310,7 +331,7 @@ def test_a_killed_team_server_tells_the_robots_to_stop(tmp_path, signum, status,
             if server.poll() is None:
                 server.kill()
         poses = field.arena.world.robot_poses().copy()
-        time.sleep(0.3)  # nothing more comes
+        _until_delivered(field, links)
         field.stop()
     assert server.returncode == status, err
     assert err.strip().splitlines()[-1] == said and "Traceback" not in err
