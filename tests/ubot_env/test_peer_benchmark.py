@@ -6,6 +6,7 @@ from __future__ import annotations
 import importlib.util
 import os
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -116,7 +117,9 @@ def test_a_peer_that_is_not_there_is_unavailable_with_the_reason() -> None:
             open_system("rsoccer", 0, None)
 
 
-@pytest.mark.skipif(not _missing("rsoccer_gym"), reason="rSoccer is installed here")
+@pytest.mark.skipif(not _missing("rsoccer_gym"), reason=(
+    "rSoccer is installed in this python (the project never installs it: `make peers` puts "
+    "it in a venv of its own), so no python at hand lacks it"))
 def test_a_worker_under_a_python_without_the_peer_says_what_is_missing() -> None:
     with pytest.raises(PeerUnavailable, match=f"{sys.executable} could not make it: "
                                               r"\w+ is not installed there"):
@@ -146,7 +149,7 @@ def test_our_own_env_steps_in_this_process() -> None:
 
 def test_pinned_restores_the_cores_it_found() -> None:
     if not hasattr(os, "sched_getaffinity"):
-        pytest.skip("no CPU affinity on this OS")
+        pytest.skip("os.sched_getaffinity is Linux-only: elsewhere the bench does not pin")
     before = os.sched_getaffinity(0)
     core = max(before)
     with peer_benchmark.pinned(core):
@@ -158,6 +161,7 @@ REAL_PEERS = [  # name, the variable naming its python, one step's simulated sec
     ("rsoccer", "UBOT_RSOCCER_PYTHON", 0.025, "rsoccer-gym"),  # 5 ODE substeps of 5 ms
     ("vmas", "UBOT_VMAS_PYTHON", 0.1, "vmas"),  # football's world.dt
 ]
+PEERS_BUILT = Path(__file__).resolve().parents[2] / "out" / "peers"  # where `make peers` builds
 
 
 @pytest.mark.parametrize(("name", "variable", "step_s", "package"), REAL_PEERS,
@@ -166,9 +170,11 @@ def test_a_real_peer_steps_with_its_own_step_length(name, variable, step_s, pack
     """The peers themselves, where they are built (docs/performance.md, 'Building the
     peers') and the variable names the python of their venv: the real-time factors stand
     on these step lengths."""
-    python = os.environ.get(variable)
+    built = PEERS_BUILT / f"{name}-venv" / "bin" / "python"
+    python = os.environ.get(variable) or (str(built) if built.is_file() else None)
     if not python:
-        pytest.skip(f"{variable} is not set (the python of a venv with {package})")
+        pytest.skip(f"{package} is not built: `make peers` builds it into {PEERS_BUILT} (a few "
+                    f"minutes, Debian's ODE and PyPI), or {variable} names its python")
     system = open_system(name, 0, None, python)
     try:
         assert system.step_s == pytest.approx(step_s)
