@@ -66,9 +66,57 @@ class Demonstrations:
             return cls(data["observations"], data["actions"])
 
 
+@dataclass
+class _Match:
+    """One demonstration match as both kinds of teacher start it: the env with absolute
+    targets for every team (a team's own codec is set after), the learner's codec, and the
+    colour the learner (if any) plays, drawn per match."""
+
+    env: UbotSoccer2v2
+    rng: np.random.Generator
+    observations: dict
+    scaler: ObservationScaler
+    label_codec: tuple[bool, float]  # the learner's codec: relative targets?, their reach
+    learner_team: str | None
+
+    @classmethod
+    def start(cls, seed: int, learner: str | None, duration_s: float,
+              env_kwargs: dict) -> _Match:
+        label_codec = (bool(env_kwargs.get("relative_targets", False)),
+                       float(env_kwargs.get("relative_reach", 1.0)))
+        env = UbotSoccer2v2(rules=MatchRules(duration_s=duration_s),
+                            **{**env_kwargs, "relative_targets": False, "relative_reach": 1.0})
+        rng = np.random.default_rng(seed)
+        observations, _ = env.reset(seed=seed)
+        learner_team = ("blue", "yellow")[int(rng.integers(2))] if learner else None
+        return cls(env, rng, observations, ObservationScaler(env.field), label_codec,
+                   learner_team)
+
+    def player(self, learner: str | None, seed: int) -> Any:
+        """The learner's team policy, reset for its colour (after the codecs are set)."""
+        if not learner:
+            return None
+        player = make_team(learner)
+        player.reset(TeamSpec.of(self.env, self.learner_team), seed)
+        return player
+
+    def play(self, decide: Any) -> Demonstrations:
+        """Step the match to its end: ``decide(team, observations, obs_rows, act_rows)``
+        gives the team's actions and appends its labelled samples."""
+        obs_rows: list = []
+        act_rows: list = []
+        while self.env.agents:
+            actions = {}
+            for team in ("blue", "yellow"):
+                mine = {a: o for a, o in self.observations.items() if a.startswith(team)}
+                actions.update(decide(team, mine, obs_rows, act_rows))
+            self.observations, *_ = self.env.step(actions)
+        self.env.close()
+        return Demonstrations(np.array(obs_rows, np.float32), np.array(act_rows, np.float32))
+
+
 def _one_match(job: tuple) -> Demonstrations:
-    seed, learner, beta, duration_s, env_kwargs, *rest = job
-    teacher = rest[0] if rest else "baseline"
+    seed, learner, beta, duration_s, env_kwargs, teacher = job
     from agents.training_env import _one_thread
 
     _one_thread()
@@ -77,49 +125,36 @@ def _one_match(job: tuple) -> Demonstrations:
     # The labels are in the learner's codec (env_kwargs' relative_targets, relative_reach);
     # a baseline plays with its own, absolute targets, as it does in the matches the
     # learner is evaluated in (teams read their actions per team).
-    label_codec = (bool(env_kwargs.get("relative_targets", False)),
-                   float(env_kwargs.get("relative_reach", 1.0)))
-    env = UbotSoccer2v2(rules=MatchRules(duration_s=duration_s),
-                        **{**env_kwargs, "relative_targets": False, "relative_reach": 1.0})
-    rng = np.random.default_rng(seed)
-    observations, _ = env.reset(seed=seed)
-    scaler = ObservationScaler(env.field)
-    labeller_codec = ActionCodec(env.field, *label_codec)
+    match = _Match.start(seed, learner, duration_s, env_kwargs)
+    env, learner_team = match.env, match.learner_team
+    labeller_codec = ActionCodec(env.field, *match.label_codec)
     # The learner (if any) plays one colour, drawn per match; the baseline the other. A
     # baseline instance labels every robot's states in the learner's codec; where a team's
     # own codec differs, another one (seeded the same) plays it.
-    learner_team = ("blue", "yellow")[int(rng.integers(2))] if learner else None
     labellers, actors = {}, {}
     for k, team in enumerate(("blue", "yellow")):
         if team == learner_team:
-            env.set_codec(team, *label_codec)
+            env.set_codec(team, *match.label_codec)
         spec = TeamSpec.of(env, team)
         labellers[team] = BaselineTeam()
         labellers[team].reset(dataclasses.replace(spec, codec=labeller_codec), seed * 2 + k)
         if spec.codec != labeller_codec:
             actors[team] = BaselineTeam()
             actors[team].reset(spec, seed * 2 + k)
-    player = None
-    if learner:
-        player = make_team(learner)
-        player.reset(TeamSpec.of(env, learner_team), seed)
-    obs_rows, act_rows = [], []
-    while env.agents:
-        actions = {}
-        for team, labeller in labellers.items():
-            mine = {a: o for a, o in observations.items() if a.startswith(team)}
-            labels = labeller.act(mine)
-            for agent in sorted(mine):
-                obs_rows.append(scaler(mine[agent]))
-                act_rows.append(np.asarray(labels[agent], np.float32))
-            if team == learner_team and rng.random() >= beta:
-                labels = player.act(mine)
-            elif team in actors:
-                labels = actors[team].act(mine)
-            actions.update(labels)
-        observations, *_ = env.step(actions)
-    env.close()
-    return Demonstrations(np.array(obs_rows, np.float32), np.array(act_rows, np.float32))
+    player = match.player(learner, seed)
+
+    def decide(team: str, mine: dict, obs_rows: list, act_rows: list) -> dict:
+        labels = labellers[team].act(mine)
+        for agent in sorted(mine):
+            obs_rows.append(match.scaler(mine[agent]))
+            act_rows.append(np.asarray(labels[agent], np.float32))
+        if team == learner_team and match.rng.random() >= beta:
+            return player.act(mine)
+        if team in actors:
+            return actors[team].act(mine)
+        return labels
+
+    return match.play(decide)
 
 
 def relabel(action: np.ndarray, observation: np.ndarray, teacher: ActionCodec,
@@ -138,47 +173,34 @@ def _one_match_taught(seed: int, learner: str | None, beta: float, duration_s: f
     ``trained`` residual): it plays with its own codec, and its labels are its commands
     turned into the learner's codec from the robot's own reported pose, as the env reads a
     relative target."""
-    label_codec = (bool(env_kwargs.get("relative_targets", False)),
-                   float(env_kwargs.get("relative_reach", 1.0)))
-    env = UbotSoccer2v2(rules=MatchRules(duration_s=duration_s),
-                        **{**env_kwargs, "relative_targets": False, "relative_reach": 1.0})
-    rng = np.random.default_rng(seed)
-    observations, _ = env.reset(seed=seed)
-    scaler = ObservationScaler(env.field)
-    learner_codec = ActionCodec(env.field, *label_codec)
+    match = _Match.start(seed, learner, duration_s, env_kwargs)
+    env, learner_team = match.env, match.learner_team
+    learner_codec = ActionCodec(env.field, *match.label_codec)
     teachers = {team: make_team(teacher) for team in ("blue", "yellow")}
     teacher_codec = ActionCodec(env.field, *codec_wish(teachers["blue"]))
-    learner_team = ("blue", "yellow")[int(rng.integers(2))] if learner else None
     for k, (team, taught) in enumerate(teachers.items()):
-        env.set_codec(team, *(label_codec if team == learner_team else codec_wish(taught)))
+        env.set_codec(team, *(match.label_codec if team == learner_team
+                              else codec_wish(taught)))
         taught.reset(dataclasses.replace(TeamSpec.of(env, team), codec=teacher_codec),
                      seed * 2 + k)
-    player = None
-    if learner:
-        player = make_team(learner)
-        player.reset(TeamSpec.of(env, learner_team), seed)
-    obs_rows, act_rows = [], []
-    while env.agents:
-        actions = {}
-        for team, taught in teachers.items():
-            mine = {a: o for a, o in observations.items() if a.startswith(team)}
-            said = taught.act(mine)
-            labels = {}
-            for agent in sorted(mine):
-                if agent not in said:
-                    continue  # the teacher sent this robot nothing: no label
-                labels[agent] = relabel(said[agent], mine[agent], teacher_codec, learner_codec)
-                obs_rows.append(scaler(mine[agent]))
-                act_rows.append(labels[agent])
-            if team != learner_team:
-                actions.update(said)
-            elif rng.random() >= beta:
-                actions.update(player.act(mine))
-            else:
-                actions.update(labels)
-        observations, *_ = env.step(actions)
-    env.close()
-    return Demonstrations(np.array(obs_rows, np.float32), np.array(act_rows, np.float32))
+    player = match.player(learner, seed)
+
+    def decide(team: str, mine: dict, obs_rows: list, act_rows: list) -> dict:
+        said = teachers[team].act(mine)
+        labels = {}
+        for agent in sorted(mine):
+            if agent not in said:
+                continue  # the teacher sent this robot nothing: no label
+            labels[agent] = relabel(said[agent], mine[agent], teacher_codec, learner_codec)
+            obs_rows.append(match.scaler(mine[agent]))
+            act_rows.append(labels[agent])
+        if team != learner_team:
+            return said
+        if match.rng.random() >= beta:
+            return player.act(mine)
+        return labels
+
+    return match.play(decide)
 
 
 def collect_demonstrations(matches: int, seed: int = 0, learner: str | None = None,
