@@ -11,7 +11,7 @@ reinforcement learning, as a hollow marker, so the curve shows where RL started 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -37,7 +37,6 @@ class Curve:
     opponent: str
     points: list[CurvePoint]  # by decisions
     clone: CurvePoint | None = None  # the warm start's last evaluation, at 0 decisions
-    notes: list[str] = field(default_factory=list)
 
 
 def read_curve(folder: str | Path, label: str | None = None) -> Curve:
