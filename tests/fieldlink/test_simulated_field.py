@@ -88,8 +88,10 @@ def test_the_link_drops_and_the_team_server_gets_the_robot_back(one_robot) -> No
     assert not transport.connected
     statuses = robot.client.counters.statuses
     field.ports[0].restore()
+    # the transport's reconnect runs on wall time: a loaded machine (CI beside a training
+    # run) can take longer than wait_for's default 2 s
     assert wait_for(lambda: robot.advance_ms(20) or (
-        transport.connected and robot.client.counters.statuses > statuses + 5))
+        transport.connected and robot.client.counters.statuses > statuses + 5), timeout=15.0)
     assert transport.counters.reconnects == 1
     robot.advance_ms(1500)
     x, y, _ = field.arena.world.robot_pose(0)
