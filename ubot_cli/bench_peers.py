@@ -22,18 +22,16 @@ from __future__ import annotations
 
 import contextlib
 import importlib.util
-import os
 import sys
 from pathlib import Path
 
 import ubot_compiled as compiled
 from ubot_cli import cli
-from ubot_cli.bench_table import check_json_output, print_table, write_json
+from ubot_cli.bench_table import check_json_output, chosen_core, print_table, write_json
 from ubot_env.peer_benchmark import (
     REFERENCE,
     PeerUnavailable,
     cpu_model,
-    default_core,
     open_system,
     pinned,
     rounds_of,
@@ -92,11 +90,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--json", type=Path, help="also write the figures here")
     args = parser.parse_args(argv)
     check_json_output(parser, args.json)
-    core = default_core() if args.core is None else args.core
-    if args.core is not None and hasattr(os, "sched_getaffinity") \
-            and args.core not in os.sched_getaffinity(0):
-        parser.error(f"--core: {args.core} is not one this process may run on "
-                     f"({sorted(os.sched_getaffinity(0))})")
+    core = chosen_core(parser, args.core)
 
     where, skipped = where_to_run(args)
     steps: dict[str, int] = {}

@@ -4,10 +4,12 @@ the ratios are :mod:`ubot_env.benchmark`'s)."""
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Sequence
 from pathlib import Path
 
 from ubot_cli import cli
+from ubot_env.peer_benchmark import default_core
 
 
 def print_table(rows: dict[str, dict], columns: Sequence[tuple[str, str, str]],
@@ -37,7 +39,18 @@ def check_json_output(parser: cli.ArgumentParser, path: Path | None) -> None:
         cli.check_output_file(parser, "--json", path, suffixes=(".json",))
 
 
-def write_json(path: Path | None, rows: dict[str, dict]) -> None:
+def chosen_core(parser: cli.ArgumentParser, core: int | None) -> int | None:
+    """The core a one-core benchmark pins to: ``--core``, checked against the cores this
+    process may use (a usage error otherwise), or by default the last of them."""
+    if core is None:
+        return default_core()
+    if hasattr(os, "sched_getaffinity") and core not in os.sched_getaffinity(0):
+        parser.error(f"--core: {core} is not one this process may run on "
+                     f"({sorted(os.sched_getaffinity(0))})")
+    return core
+
+
+def write_json(path: Path | None, rows: dict) -> None:
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
         cli.write_atomically(path, json.dumps(rows, indent=2))

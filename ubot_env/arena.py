@@ -145,7 +145,10 @@ class Arena:
         # Called with every vision frame as it reaches the team server, oldest first
         # (an env's ball tracker, a logger); they survive ``reset``.
         self.frame_listeners: list[Callable[[VisionFrame], None]] = []
-        self.reset()
+        # Built from seed 0 until a reset says otherwise: a reset that keeps the robots where
+        # they stand reads their poses back from bodies as last built, to the last bit, so
+        # an unseeded first build made Arena(...).reset(seed=s) differ from run to run.
+        self.reset(seed=0)
 
     # --- episode ---------------------------------------------------------------------------
     def reset(self, seed: int | None = None, poses: Sequence[Pose] | None = None,
@@ -233,36 +236,44 @@ class Arena:
         its capture and arrival instants. So every packet and frame goes exactly when it
         would if everything were called every substep.
         """
+        world_step = self.world.step
+        for _ in range(substeps):
+            self.substep_io()
+            world_step(1)
+
+    def substep_io(self) -> None:
+        """One substep's work around the plant, at the world's present time: all that
+        ``step`` does in a substep but the plant's own step (frames to the listeners and
+        clients, the clients' commands, the firmware ticks due, the camera's capture).
+        ``step`` calls it before each plant step; something that steps many arenas' plants
+        in one call (``ubot_env.lockstep``) calls it for each arena first."""
         planned_firmwares, planned_boots = self._planned_for
         if planned_firmwares is not self.firmwares or planned_boots is not self.boot_ms:
             self._plan_steps()  # someone replaced them since reset
         world, vision = self.world, self.vision
-        clients, firmwares, ticks = self._client_links, self._firmware_ticks, self._ticks
-        all_booted_ms, world_step = self._all_booted_ms, world.step
-        for _ in range(substeps):
-            now = world._time_ms  # World.time_ms without the property's call
-            if now >= vision.next_arrival_ms:
-                for frame in vision.poll(now):
-                    self.latest_frame = frame
-                    for listener in self.frame_listeners:
-                        listener(frame)
-                    for (client, _), pose in zip(clients, frame.robots, strict=True):
-                        client.on_vision(frame.capture_ms, pose)
-            now_us = now * 1000
-            for client, from_robot in clients:
-                if now >= client.next_command_ms or now_us >= from_robot.next_arrival_us:
-                    client.update(now)
-            if now >= all_booted_ms:
-                for tick in ticks:
+        clients = self._client_links
+        now = world._time_ms  # World.time_ms without the property's call
+        if now >= vision.next_arrival_ms:
+            for frame in vision.poll(now):
+                self.latest_frame = frame
+                for listener in self.frame_listeners:
+                    listener(frame)
+                for (client, _), pose in zip(clients, frame.robots, strict=True):
+                    client.on_vision(frame.capture_ms, pose)
+        now_us = now * 1000
+        for client, from_robot in clients:
+            if now >= client.next_command_ms or now_us >= from_robot.next_arrival_us:
+                client.update(now)
+        if now >= self._all_booted_ms:
+            for tick in self._ticks:
+                tick()
+        else:
+            for tick, boot, every in self._firmware_ticks:
+                since = now - boot
+                if since >= 0 and since % every == 0:
                     tick()
-            else:
-                for tick, boot, every in firmwares:
-                    since = now - boot
-                    if since >= 0 and since % every == 0:
-                        tick()
-            if now >= vision.next_capture_ms:
-                vision.capture(now, self.true_poses(), world.ball_state()[:2])
-            world_step(1)
+        if now >= vision.next_capture_ms:
+            vision.capture(now, self.true_poses(), world.ball_state()[:2])
 
     def run_ms(self, ms: int) -> None:
         self.step(ms // self.world.params.timing.substep_ms)

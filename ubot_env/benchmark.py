@@ -140,3 +140,53 @@ def bench_reset(resets: int) -> float:
     for seed in range(resets):
         env.reset(seed=seed)
     return (time.perf_counter() - start) / resets
+
+
+ARENA_MODES = ("one after another", "lockstep", "no plant")
+
+
+def fresh_arenas(n: int) -> list[Arena]:
+    """``n`` busy arenas (``fresh_arena``), each with its own noise (seeds 0..n-1)."""
+    arenas = [fresh_arena() for _ in range(n)]
+    for seed, arena in enumerate(arenas):
+        arena.reset(seed=seed, poses=KICKOFF, ball=(0.0, 0.0))
+        for client in arena.clients:
+            client.set_ball(dribbler=9)
+    return arenas
+
+
+def bench_arenas(arenas: list[Arena], ticks: int, targets: list[list[Target]], mode: str) -> float:
+    """Seconds for ``ticks`` 20 ms ticks of every arena, all driven by the target table
+    (``bench_arena``'s): stepped ``"one after another"`` (each ``Arena.step`` in turn), in
+    ``"lockstep"`` (``ubot_env.lockstep``: their plants in one call per substep), or with
+    ``"no plant"`` (each world's step only counts its substeps: what is left when the
+    physics costs nothing, the bound on batching it). The arenas go on from where they are."""
+    from ubot_env.lockstep import LockstepArenas
+
+    if mode not in ARENA_MODES:
+        raise ValueError(f"mode must be one of {ARENA_MODES} (got {mode!r})")
+    substeps = arenas[0].world.substeps_per_tick
+    worlds = [arena.world for arena in arenas]
+    if mode == "no plant":
+        for world in worlds:
+            world.step = world.stepped  # an instance attribute: Arena.step reads world.step
+    steps = ([LockstepArenas(arenas).step] if mode == "lockstep"
+             else [arena.step for arena in arenas])
+    clients = [arena.clients for arena in arenas]
+    try:
+        start = time.perf_counter()
+        for t in range(ticks):
+            if t % TARGET_EVERY_TICKS == 0:
+                row = targets[t // TARGET_EVERY_TICKS]
+                for own in clients:
+                    for client, target in zip(own, row, strict=True):
+                        client.set_target(*target)
+            if t % KICK_EVERY_TICKS == 0:
+                for own in clients:
+                    own[t // KICK_EVERY_TICKS % len(own)].set_ball(kick="on_ball", kick_force=5)
+            for step in steps:
+                step(substeps)
+        return time.perf_counter() - start
+    finally:
+        for world in worlds:
+            world.__dict__.pop("step", None)

@@ -49,7 +49,7 @@ import math
 
 import numpy as np
 from llvmlite import ir
-from numba import njit, types
+from numba import carray, njit, types
 from numba.extending import intrinsic
 
 from ubot_env.params import BallParams, RobotParams
@@ -493,3 +493,76 @@ def run_substeps(n, bodies, layout, n_robots, duties, dribbler, wheel_c, robot_c
             # pymunk.batch.get_space_bodies after Buffer.clear(): it appends from element 0.
             _store_c_int(state_num, 0)
             _call_each_body(each, space, c[C_GET_ITERATOR], c[C_GET_DATA])
+
+
+
+# --- worlds' substeps by address ------------------------------------------------------------
+# ``run_substeps_many`` steps one world (``World.step``) or several (``ubot_env.lockstep``). A
+# world reaches it as one row of int64s: the address and shape of each array run_substeps
+# takes, in its argument order (MANY_ARRAYS), then the robot count; dt and the ball's
+# largest travel come in a float row. Rows of addresses, not lists of arrays: numba would
+# unbox every array of every world at every call.
+MANY_ARRAYS = ("bodies", "layout", "duties", "dribbler", "wheel_c", "robot_c", "ball_c",
+               "wheel_s", "robot_s", "forces", "encoders", "table")
+MANY_INT64 = ("layout", "encoders", "table")  # the rest are float64
+MANY_SLOT = 4  # per array: address, then up to three dimensions (unused ones 1)
+MANY_N_ROBOTS = len(MANY_ARRAYS) * MANY_SLOT  # the row's last column
+MANY_ROW = MANY_N_ROBOTS + 1
+
+
+def many_row(arrays, n_robots):
+    """The int64 row of one world for ``run_substeps_many``: ``arrays`` by MANY_ARRAYS,
+    each C-contiguous, of float64 (int64 for MANY_INT64). The arrays must outlive it."""
+    row = np.ones(MANY_ROW, dtype=np.int64)
+    for k, (name, array) in enumerate(zip(MANY_ARRAYS, arrays, strict=True)):
+        dtype = np.int64 if name in MANY_INT64 else np.float64
+        if array.dtype != dtype or not array.flags.c_contiguous or array.ndim > MANY_SLOT - 1:
+            raise ValueError(f"many_row: {name} must be a C-contiguous {np.dtype(dtype).name} "
+                             f"array of at most {MANY_SLOT - 1} dimensions")
+        row[k * MANY_SLOT] = array.ctypes.data
+        row[k * MANY_SLOT + 1: k * MANY_SLOT + 1 + array.ndim] = array.shape
+    row[MANY_N_ROBOTS] = n_robots
+    return row
+
+
+@intrinsic
+def _as_pointer(typingctx, address, like):
+    """The int ``address`` as a pointer to ``like``'s type (float64 or int64)."""
+    target = like if isinstance(like, types.Number) else types.float64
+    sig = types.CPointer(target)(address, like)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
+
+    return sig, codegen
+
+
+@njit(cache=True)
+def _view1(row, k, like):
+    return carray(_as_pointer(row[k * MANY_SLOT], like), (row[k * MANY_SLOT + 1],))
+
+
+@njit(cache=True)
+def _view2(row, k, like):
+    return carray(_as_pointer(row[k * MANY_SLOT], like),
+                  (row[k * MANY_SLOT + 1], row[k * MANY_SLOT + 2]))
+
+
+@njit(cache=True)
+def _view3(row, k, like):
+    return carray(_as_pointer(row[k * MANY_SLOT], like),
+                  (row[k * MANY_SLOT + 1], row[k * MANY_SLOT + 2], row[k * MANY_SLOT + 3]))
+
+
+@njit(cache=True)
+def run_substeps_many(n, rows, floats):
+    """``n`` substeps of each world, world after world, in one call: ``run_substeps(n, ...)``
+    on the arrays that world ``k``'s row ``rows[k]`` (``many_row``) points at, with
+    ``floats[k]`` = (dt, the ball's largest travel per piece)."""
+    f, i = 0.0, 0
+    for k in range(rows.shape[0]):
+        r = rows[k]
+        run_substeps(n, _view2(r, 0, f), _view1(r, 1, i), r[MANY_N_ROBOTS], _view2(r, 2, f),
+                     _view1(r, 3, f), _view3(r, 4, f), _view2(r, 5, f), _view1(r, 6, f),
+                     _view3(r, 7, f), _view2(r, 8, f), _view2(r, 9, f), _view2(r, 10, i),
+                     floats[k, 0], floats[k, 1], _view1(r, 11, i))

@@ -245,6 +245,7 @@ class World:
         self._dribbler_cells = memoryview(self.dribbler)
         # What step() works with, in one tuple: one unpack beats a dozen attribute reads
         # when the arena steps one substep at a time.
+        self._rows: tuple | None = None  # native_rows' cache
         self._stepping = (self._bodies, self._layout, self.n_robots, self._wheel_c,
                           self._robot_c, self._ball_c, self._wheel_s, self._robot_s,
                           self._forces, self._encoders, self.dt, self._max_ball_travel,
@@ -259,7 +260,7 @@ class World:
     # index the original grew step by step.
     _PHYSICS = ("space", "field_shapes", "_robot_bodies", "_ball_body")
     _DERIVED = ("_force_buffer", "_read_buffer", "_native", "_bodies", "_cells",
-                "_encoder_cells", "_duty_cells", "_dribbler_cells", "_stepping")
+                "_encoder_cells", "_duty_cells", "_dribbler_cells", "_stepping", "_rows")
 
     def __getstate__(self) -> dict:
         snapshot = space_snapshot.take(self.space, [getattr(self, k) for k in self._PHYSICS[1:]])
@@ -304,13 +305,13 @@ class World:
     def step(self, substeps: int | None = None) -> None:
         """Advance by ``substeps`` physics substeps (default: one 20 ms tick)."""
         n = self.substeps_per_tick if substeps is None else substeps
-        bodies, layout, nr, wc, rc, bc, ws, rs, forces, enc, dt, travel, table = self._stepping
-        duties, dribbler = self.duties, self.dribbler
-        if table is not None and self._native.quiet():
-            dt_.run_substeps(n, bodies, layout, nr, duties, dribbler, wc, rc, bc, ws, rs, forces,
-                             enc, dt, travel, table)
+        rows = self.native_rows()
+        if rows is not None:
+            dt_.run_substeps_many(n, rows[0], rows[1])
         else:
             # The same, a call at a time, with pymunk's own Space.step.
+            bodies, layout, nr, wc, rc, bc, ws, rs, forces, enc, dt, travel, _ = self._stepping
+            duties, dribbler = self.duties, self.dribbler
             space, fbuf, rbuf = self.space, self._force_buffer, self._read_buffer
             kernel, cv = dt_.plant_substep, int(layout[2])
             for _ in range(n):
@@ -323,7 +324,32 @@ class World:
                     space.step(h)
                     rbuf.clear()
                     batch.get_space_bodies(space, _READ_FIELDS, rbuf)
-        self._substeps += n
+        self.stepped(n)
+
+    def native_rows(self) -> tuple | None:
+        """This world as ``drivetrain.run_substeps_many`` takes it, for the compiled path:
+        (a (1, MANY_ROW) int64 row of its arrays' addresses and shapes, a (1, 2) float row
+        of dt and the ball's largest travel, then the duty and dribbler arrays the row
+        points at), remade when someone replaced those arrays; None when only pymunk's
+        Python ``Space.step`` would do now (see ``_NativeSpace.quiet``). ``step`` uses it,
+        and so does ``ubot_env.lockstep``, which steps many worlds in one call and then
+        calls :meth:`stepped` on each."""
+        rows = self._rows
+        if rows is None or rows[2] is not self.duties or rows[3] is not self.dribbler:
+            bodies, layout, nr, wc, rc, bc, ws, rs, forces, enc, dt, travel, table = \
+                self._stepping
+            if table is None:  # pragma: no cover - a pymunk without the cffi internals
+                return None
+            row = dt_.many_row((bodies, layout, self.duties, self.dribbler, wc, rc, bc, ws, rs,
+                                forces, enc, table), nr)
+            rows = self._rows = (row.reshape(1, -1), np.array([[dt, travel]]), self.duties,
+                                 self.dribbler)
+        return rows if self._native.quiet() else None
+
+    def stepped(self, substeps: int) -> None:
+        """Count ``substeps`` more substeps of the clock (``step`` does; so does whoever
+        stepped this world's arrays from :meth:`native_rows` itself)."""
+        self._substeps += substeps
         self._time_ms = self._substeps * self._substep_ms
 
     # --- actuators --------------------------------------------------------------------------
