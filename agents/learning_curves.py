@@ -5,12 +5,15 @@ A run folder (``ubot_cli.train_strategy --out``) has ``evaluations.json``: one r
 periodic evaluation (``agents.callbacks.Evaluation``), at the robot-decisions trained so
 far. A run that started from a clone (``imitation_matches``) also has ``imitation.json``;
 its clone (the final one, or the last round evaluated) is drawn at 0 decisions of
-reinforcement learning, as a hollow marker, so the curve shows where RL started from.
+reinforcement learning, as a hollow marker, so the curve shows where RL started from. A run
+that went on from a policy file with RL behind it (``start_from`` a checkpoint) continues
+that file's count: its points are drawn from the file's robot-decisions on.
 """
 
 from __future__ import annotations
 
 import json
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -37,6 +40,34 @@ class Curve:
     opponent: str
     points: list[CurvePoint]  # by decisions
     clone: CurvePoint | None = None  # the warm start's last evaluation, at 0 decisions
+    start: int = 0  # robot-decisions of RL in the policy file the run started from
+
+
+def decisions_in(policy: Path) -> int:
+    """Robot-decisions of RL an SB3 policy file was trained for (0 for a clone, or a file
+    that does not say)."""
+    try:
+        with zipfile.ZipFile(policy) as archive:
+            return int(json.loads(archive.read("data")).get("num_timesteps") or 0)
+    except (OSError, KeyError, ValueError, TypeError, zipfile.BadZipFile):
+        return 0
+
+
+def start_of(folder: Path) -> int:
+    """Where a run's count starts: the RL in its ``start_from`` file, found as written or
+    beside the run folder's parents (the path is the one given to the training)."""
+    config = folder / "config.json"
+    try:
+        start_from = json.loads(config.read_text(encoding="utf-8")).get("start_from")
+    except (OSError, ValueError, AttributeError):
+        return 0
+    if not start_from:
+        return 0
+    for base in (Path.cwd(), *folder.resolve().parents):
+        candidate = base / start_from
+        if candidate.is_file():
+            return decisions_in(candidate)
+    return 0
 
 
 def read_curve(folder: str | Path, label: str | None = None) -> Curve:
@@ -67,7 +98,11 @@ def read_curve(folder: str | Path, label: str | None = None) -> Curve:
         if evaluated:
             e = evaluated[-1]
             clone = CurvePoint(0, float(e["score_rate"]), *map(float, e["score_interval"]))
-    return Curve(label or folder.name, next(iter(opponents), "baseline"), points, clone)
+    start = start_of(folder)
+    if start:
+        points = [CurvePoint(p.decisions + start, p.score_rate, p.low, p.high, p.wall_s)
+                  for p in points]
+    return Curve(label or folder.name, next(iter(opponents), "baseline"), points, clone, start)
 
 
 def plot_curves(curves: list[Curve], path: str | Path, title: str | None = None) -> Path:

@@ -4,6 +4,7 @@ figure and the table written by ubot_cli.plot_learning."""
 from __future__ import annotations
 
 import json
+import zipfile
 
 import imageio.v3 as iio
 import pytest
@@ -34,6 +35,26 @@ def test_a_curve_is_read_in_order_with_its_clone(tmp_path) -> None:
     table = curve_table([curve])
     assert "| s1 | baseline | 7.5 % (0–30) | 3 | 30.0 % (15–65) at 750,000 | " \
            "40.0 % (20–70) at 500,000 |" in table
+
+
+def test_a_run_that_went_on_from_a_checkpoint_continues_its_count(tmp_path) -> None:
+    checkpoint = tmp_path / "policies" / "wip.zip"
+    checkpoint.parent.mkdir()
+    with zipfile.ZipFile(checkpoint, "w") as archive:  # what SB3 writes, as far as read
+        archive.writestr("data", json.dumps({"num_timesteps": 1_750_000}))
+    runs = tmp_path / "out" / "train"
+    went_on = _run(runs / "cont", [0.35, 0.6])
+    (went_on / "config.json").write_text(json.dumps({"start_from": "policies/wip.zip"}))
+    curve = read_curve(went_on)  # the path as given to the training, from a parent folder
+    assert curve.start == 1_750_000
+    assert [p.decisions for p in curve.points] == [2_000_000, 2_250_000]
+    clone_start = _run(runs / "from_clone", [0.1])
+    with zipfile.ZipFile(tmp_path / "policies" / "clone.zip", "w") as archive:
+        archive.writestr("data", json.dumps({"num_timesteps": 0}))
+    (clone_start / "config.json").write_text(json.dumps({"start_from": "policies/clone.zip"}))
+    assert read_curve(clone_start).points[0].decisions == 250_000
+    (clone_start / "config.json").write_text(json.dumps({"start_from": "policies/gone.zip"}))
+    assert read_curve(clone_start).start == 0
 
 
 def test_a_folder_without_evaluations_is_named(tmp_path) -> None:
