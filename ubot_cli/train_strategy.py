@@ -58,7 +58,7 @@ def _setting(text: str) -> tuple[str, object]:
 
 # The configs that ship in agents/configs/, by name: ``--config residual_ppo``.
 SHIPPED_CONFIGS = {name: shipped_file("agents", f"configs/{name}.toml")
-                   for name in ("residual_ppo", "pure_ppo")}
+                   for name in ("residual_ppo", "pure_ppo", "pure_ppo_more")}
 
 
 def build_parser() -> cli.ArgumentParser:
@@ -103,7 +103,16 @@ def _changes(args: argparse.Namespace, parser: cli.ArgumentParser) -> dict:
             data = tomllib.loads(args.config.read_text(encoding="utf-8"))
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
             raise ParameterError(f"--config: {args.config} is not valid TOML: {error}") from None
-        changes.update(data.get("train", data))
+        data = data.get("train", data)
+        start_from = data.get("start_from")
+        if (isinstance(start_from, str) and not Path(start_from).is_file()
+                and args.config in SHIPPED_CONFIGS.values()):
+            # a shipped config names a shipped policy file as it lies in the repository
+            package, _, relative = start_from.partition("/")
+            found = shipped_file(package, relative) if package == "agents" else None
+            if found is not None and found.is_file():
+                data = {**data, "start_from": str(found)}
+        changes.update(data)
     flags = {"algorithm": "algorithm", "total_steps": "total_steps", "n_envs": "n_envs",
              "seed": "seed", "opponent": "opponent", "eval_every": "eval_every"}
     changes.update({key: getattr(args, name) for name, key in flags.items() if name in args})
