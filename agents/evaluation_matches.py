@@ -167,10 +167,10 @@ def _loaded_policy(spec: str, role: str, stamp: tuple[int, int]) -> TeamPolicy:
 def match_team(spec: str, role: str) -> TeamPolicy:
     """The team for ``spec`` in one match: a policy file's from this process's cache, a
     scripted one (``baseline``, ``still``, ``random``) made fresh. ``play_match`` resets it."""
-    if spec == "trained":  # the shipped policy file: cached like any other
-        from agents.learned import SHIPPED_POLICY
+    if spec in ("trained", "residual"):  # a shipped policy file: cached like any other
+        from agents.learned import SHIPPED_POLICIES
 
-        spec = str(SHIPPED_POLICY)
+        spec = str(SHIPPED_POLICIES[spec])
     elif spec in TEAM_NAMES:
         return make_team(spec)
     try:

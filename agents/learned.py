@@ -19,8 +19,12 @@ from agents.team import Actions, Observations, TeamSpec
 from ubot_env.shipped import shipped_file
 
 POLICY_INFO_KEY = "ubot_policy_info"
-# The policy shipped in the package (docs/training.md says how it was made); make_team("trained")
-SHIPPED_POLICY = shipped_file("agents", "policies/residual_ppo.zip")
+# The policies shipped in the package (docs/training.md says how each was made):
+# make_team("trained") is the pure learned team (only the network at play time), and
+# make_team("residual") the PPO correction on top of the baseline, which runs inside it.
+SHIPPED_POLICY = shipped_file("agents", "policies/pure_ppo.zip")
+RESIDUAL_POLICY = shipped_file("agents", "policies/residual_ppo.zip")
+SHIPPED_POLICIES = {"trained": SHIPPED_POLICY, "residual": RESIDUAL_POLICY}
 
 
 def _algorithms() -> dict[str, Any]:

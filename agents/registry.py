@@ -12,7 +12,7 @@ import os
 
 from agents.team import RandomTeam, StillTeam, TeamPolicy
 
-TEAM_NAMES = ("baseline", "trained", "still", "random")
+TEAM_NAMES = ("baseline", "trained", "residual", "still", "random")
 SELF_PLAY = "self"  # as an opponent (TeamEnv, TrainConfig): the learner plays both teams
 
 
@@ -22,14 +22,15 @@ def modules_needed(name: str) -> tuple[str, ...]:
     before it starts."""
     if os.path.isfile(os.path.join(name, "rllib_checkpoint.json")):
         return ("ray", "torch")
-    if name == "trained" or name.endswith(".zip") or "/" in name or os.sep in name:
+    if name in ("trained", "residual") or name.endswith(".zip") or "/" in name or os.sep in name:
         return ("stable_baselines3", "torch")
     return ()
 
 
 def make_team(name: str) -> TeamPolicy:
-    """A team policy by name: ``baseline`` (scripted), ``trained`` (the policy shipped in
-    ``agents/policies/``, PPO on the baseline), ``still``, ``random``, or the path of a
+    """A team policy by name: ``baseline`` (scripted), ``trained`` (the pure learned team
+    shipped in ``agents/policies/``: one network, no scripted team inside), ``residual``
+    (the shipped PPO correction on top of the baseline), ``still``, ``random``, or the path of a
     trained policy file (an SB3 ``.zip`` saved by ``agents.learned.save_policy``), or an RLlib
     checkpoint folder (``agents.rllib_team.RllibTeam``)."""
     if not isinstance(name, str):
@@ -44,10 +45,10 @@ def make_team(name: str) -> TeamPolicy:
         if not os.path.isfile(name):
             raise FileNotFoundError(f"team {name!r}: no policy file there")
         return LearnedTeam(name)
-    if name == "trained":
-        from agents.learned import SHIPPED_POLICY, LearnedTeam
+    if name in ("trained", "residual"):
+        from agents.learned import SHIPPED_POLICIES, LearnedTeam
 
-        return LearnedTeam(SHIPPED_POLICY)
+        return LearnedTeam(SHIPPED_POLICIES[name])
     if name == "baseline":
         from agents.baseline import BaselineTeam
 

@@ -116,9 +116,14 @@ class MatchResult:
 def play_match(env: UbotSoccer2v2, blue: TeamPolicy, yellow: TeamPolicy, seed: int | None = None,
                on_step: Callable[[UbotSoccer2v2, dict], None] | None = None) -> MatchResult:
     """Play one match to its end; ``on_step(env, infos)`` runs after every step (rendering,
-    a live score)."""
-    observations, infos = env.reset(seed=seed)
+    a live score). A team whose policy file says how its actions are read (a learned
+    policy's ``info``: relative or absolute targets) has them read so in this match."""
     policies = {"blue": blue, "yellow": yellow}
+    for team, policy in policies.items():
+        info = getattr(policy, "info", None)
+        if isinstance(info, dict) and "relative_targets" in info:
+            env.set_codec(team, *codec_wish(policy))
+    observations, infos = env.reset(seed=seed)
     for k, (team, policy) in enumerate(policies.items()):
         policy.reset(TeamSpec.of(env, team), None if seed is None else seed * 2 + k)
     events: list = list(infos["blue_0"]["events"])

@@ -44,7 +44,7 @@ from rich.progress import (
 
 from agents.evaluation import MatchRecord, Tally, markdown_table, summarise
 from agents.evaluation_matches import EvaluationConfig, GifRequest, evaluate, match_env_settings
-from agents.registry import make_team, modules_needed
+from agents.registry import TEAM_NAMES, make_team, modules_needed
 from ubot_cli import cli
 from ubot_env.vision import VISION_PROFILES
 
@@ -81,7 +81,7 @@ def _fraction(text: str) -> float:
 def build_parser() -> cli.ArgumentParser:
     parser = cli.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--policy", required=True,
-                        help="A, the policy evaluated: baseline, still, random or a policy file")
+                        help=f"A, the policy evaluated: {', '.join(TEAM_NAMES)} or a policy file")
     parser.add_argument("--opponent", default="baseline", help="B, the opponent")
     parser.add_argument("--matches", type=cli.positive_int, default=200)
     parser.add_argument("--seed", type=cli.non_negative_int, default=0,

@@ -22,6 +22,7 @@ import sys
 from itertools import combinations
 from pathlib import Path
 
+from agents.registry import TEAM_NAMES
 from ubot_cli import cli, evaluate
 from ubot_env.vision import VISION_PROFILES
 
@@ -42,7 +43,7 @@ def team_label(spec: str) -> str:
 def build_parser() -> cli.ArgumentParser:
     parser = cli.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--teams", nargs="+", required=True,
-                        help="two or more teams: baseline, trained, still, random or policy "
+                        help=f"two or more teams: {', '.join(TEAM_NAMES)} or policy "
                              "files, each named once")
     parser.add_argument("--matches", type=cli.positive_int, default=200,
                         help="matches per pairing")

@@ -1,4 +1,5 @@
-"""The trained policy shipped in the repo loads, plays, and is what its docs say it is."""
+"""The trained policies shipped in the repo load, play, and are what their docs say they are:
+``trained``, the pure learned team, and ``residual``, the PPO correction on the baseline."""
 
 from pathlib import Path
 
@@ -9,27 +10,47 @@ pytest.importorskip("stable_baselines3", reason="needs the train extra (stable_b
 pytest.importorskip("torch", reason="needs the train extra (torch)")
 
 from agents.evaluation_matches import EvaluationConfig, evaluate  # noqa: E402
-from agents.learned import SHIPPED_POLICY, LearnedTeam, read_policy_info  # noqa: E402
+from agents.learned import (  # noqa: E402
+    RESIDUAL_POLICY,
+    SHIPPED_POLICIES,
+    SHIPPED_POLICY,
+    LearnedTeam,
+    read_policy_info,
+)
 from agents.registry import make_team  # noqa: E402
 from agents.team import TeamSpec, play_match  # noqa: E402
 from ubot_env.referee import MatchRules  # noqa: E402
 from ubot_env.soccer import UbotSoccer2v2  # noqa: E402
 
-SHIPPED = Path(__file__).resolve().parents[2] / "agents" / "policies" / "residual_ppo.zip"
+POLICIES = Path(__file__).resolve().parents[2] / "agents" / "policies"
+SHIPPED = POLICIES / "pure_ppo.zip"
+RESIDUAL = POLICIES / "residual_ppo.zip"
 
 
-def test_shipped_policy_records_how_it_was_made() -> None:
+def test_the_shipped_pure_policy_records_how_it_was_made() -> None:
+    """Only a network at play time: no prior, robot-centred features, relative targets."""
+    assert SHIPPED == SHIPPED_POLICY == SHIPPED_POLICIES["trained"]
     info = read_policy_info(SHIPPED)
+    assert info["algorithm"] == "PPO" and info["prior"] is None
+    assert info["relative_targets"] is True and info["relative_reach"] == 1.5
+    made = info["trained_with"]
+    assert made["features"] == "ego" and made["opponent"] == "baseline"
+    assert made["start_from"] == "agents/policies/pure_ppo_wip.zip"  # its first stage
+
+
+def test_the_shipped_residual_records_how_it_was_made() -> None:
+    assert RESIDUAL == RESIDUAL_POLICY == SHIPPED_POLICIES["residual"]
+    info = read_policy_info(RESIDUAL)
     assert info["algorithm"] == "PPO" and info["prior"] == "baseline"
     assert info["steps"] >= 1_000_000 and info["wall_s"] > 0
     assert info["trained_with"]["opponent"] == "baseline"
 
 
-def test_shipped_policy_plays_a_short_match_as_either_colour() -> None:
-    assert SHIPPED == SHIPPED_POLICY
+@pytest.mark.parametrize("name", ["trained", "residual"])
+def test_shipped_policy_plays_a_short_match_as_either_colour(name) -> None:
     for colour in ("blue", "yellow"):
         env = UbotSoccer2v2(rules=MatchRules(duration_s=5.0))
-        team = make_team("trained")
+        team = make_team(name)
         assert isinstance(team, LearnedTeam)
         teams = (team, make_team("baseline"))
         blue, yellow = teams if colour == "blue" else teams[::-1]
@@ -37,11 +58,11 @@ def test_shipped_policy_plays_a_short_match_as_either_colour() -> None:
         assert result.match_time_s == 5.0
 
 
-def test_shipped_policy_departs_from_the_baseline() -> None:
+def test_shipped_residual_departs_from_the_baseline() -> None:
     """It has learned something: its commands are not the baseline's (a fresh match)."""
     env = UbotSoccer2v2(rules=MatchRules(duration_s=5.0))
     obs, _ = env.reset(seed=0)
-    learned, scripted = make_team(str(SHIPPED)), make_team("baseline")
+    learned, scripted = make_team(str(RESIDUAL)), make_team("baseline")
     learned.reset(TeamSpec.of(env, "blue"), 0)
     scripted.reset(TeamSpec.of(env, "blue"), 0)
     mine = {a: o for a, o in obs.items() if a.startswith("blue")}
@@ -50,8 +71,9 @@ def test_shipped_policy_departs_from_the_baseline() -> None:
 
 
 @pytest.mark.slow
-def test_shipped_policy_beats_the_baseline_over_200_matches() -> None:
+@pytest.mark.parametrize("policy", [SHIPPED, RESIDUAL], ids=["pure", "residual"])
+def test_shipped_policy_beats_the_baseline_over_200_matches(policy) -> None:
     """The README's bar, replayed: the same 200 paired-seed matches give the same table."""
-    run = evaluate(EvaluationConfig(policy=str(SHIPPED), opponent="baseline", matches=200),
+    run = evaluate(EvaluationConfig(policy=str(policy), opponent="baseline", matches=200),
                    workers=2)
     assert run.summary.beats_opponent, run.summary.to_dict()

@@ -49,10 +49,10 @@ def test_metadata_is_complete() -> None:
 
 
 def test_the_data_files_are_package_data_found_with_importlib_resources() -> None:
-    from agents.learned import SHIPPED_POLICY
+    from agents.learned import SHIPPED_POLICIES
     from ubot_cli.train_strategy import SHIPPED_CONFIGS
 
-    files = [shipped.TUNED_GAINS, SHIPPED_POLICY, *SHIPPED_CONFIGS.values(),
+    files = [shipped.TUNED_GAINS, *SHIPPED_POLICIES.values(), *SHIPPED_CONFIGS.values(),
              shipped.shipped_file("fieldlink", "ssl_vision_wrapper.proto")]
     data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"][
         "package-data"]
