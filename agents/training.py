@@ -134,8 +134,8 @@ class TrainConfig:
     # or a clone: before RL, fit the actor to the baseline's decisions in this many matches
     imitation_matches: int = 0
     imitation_epochs: int = 20
-    # whom the clone imitates: the baseline, or any team make_team makes ("trained", the
-    # shipped residual; a policy file)
+    # whom the clone imitates: the baseline, or any team make_team makes ("residual", the
+    # shipped residual; "trained", the shipped pure team; a policy file)
     imitation_teacher: str = "baseline"
     # then DAgger: rounds that play the clone (the baseline driving a share imitation_beta of
     # the decisions, halved each round) while a shadow baseline labels what it met, and refit
