@@ -37,7 +37,7 @@ import numpy as np
 
 from agents.evaluation import EvaluationSummary, MatchRecord, colour_of_a, seed_of, summarise
 from agents.registry import TEAM_NAMES, make_team
-from agents.team import TeamPolicy, codec_wish, play_match
+from agents.team import SHIPPED_TEAM_FILES, TeamPolicy, codec_wish, play_match
 from ubot_env.params import WorldParams
 from ubot_env.referee import TEAMS, MatchRules
 from ubot_env.soccer import UbotSoccer2v2
@@ -167,7 +167,7 @@ def _loaded_policy(spec: str, role: str, stamp: tuple[int, int]) -> TeamPolicy:
 def match_team(spec: str, role: str) -> TeamPolicy:
     """The team for ``spec`` in one match: a policy file's from this process's cache, a
     scripted one (``baseline``, ``still``, ``random``) made fresh. ``play_match`` resets it."""
-    if spec in ("trained", "residual"):  # a shipped policy file: cached like any other
+    if spec in SHIPPED_TEAM_FILES:  # a shipped policy file: cached like any other
         from agents.learned import SHIPPED_POLICIES
 
         spec = str(SHIPPED_POLICIES[spec])

@@ -15,16 +15,17 @@ from typing import Any
 
 import numpy as np
 
-from agents.team import Actions, Observations, TeamSpec
+from agents.team import SHIPPED_TEAM_FILES, Actions, Observations, TeamSpec
 from ubot_env.shipped import shipped_file
 
 POLICY_INFO_KEY = "ubot_policy_info"
 # The policies shipped in the package (docs/training.md says how each was made):
 # make_team("trained") is the pure learned team (only the network at play time), and
 # make_team("residual") the PPO correction on top of the baseline, which runs inside it.
-SHIPPED_POLICY = shipped_file("agents", "policies/pure_ppo.zip")
-RESIDUAL_POLICY = shipped_file("agents", "policies/residual_ppo.zip")
-SHIPPED_POLICIES = {"trained": SHIPPED_POLICY, "residual": RESIDUAL_POLICY}
+SHIPPED_POLICIES = {name: shipped_file("agents", relative)
+                    for name, relative in SHIPPED_TEAM_FILES.items()}
+SHIPPED_POLICY = SHIPPED_POLICIES["trained"]
+RESIDUAL_POLICY = SHIPPED_POLICIES["residual"]
 
 
 def _algorithms() -> dict[str, Any]:

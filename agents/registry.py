@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import os
 
-from agents.team import RandomTeam, StillTeam, TeamPolicy
+from agents.team import SHIPPED_TEAM_FILES, RandomTeam, StillTeam, TeamPolicy
 
-TEAM_NAMES = ("baseline", "trained", "residual", "still", "random")
+TEAM_NAMES = ("baseline", *SHIPPED_TEAM_FILES, "still", "random")
 SELF_PLAY = "self"  # as an opponent (TeamEnv, TrainConfig): the learner plays both teams
 
 
@@ -22,7 +22,7 @@ def modules_needed(name: str) -> tuple[str, ...]:
     before it starts."""
     if os.path.isfile(os.path.join(name, "rllib_checkpoint.json")):
         return ("ray", "torch")
-    if name in ("trained", "residual") or name.endswith(".zip") or "/" in name or os.sep in name:
+    if name in SHIPPED_TEAM_FILES or name.endswith(".zip") or "/" in name or os.sep in name:
         return ("stable_baselines3", "torch")
     return ()
 
@@ -45,7 +45,7 @@ def make_team(name: str) -> TeamPolicy:
         if not os.path.isfile(name):
             raise FileNotFoundError(f"team {name!r}: no policy file there")
         return LearnedTeam(name)
-    if name in ("trained", "residual"):
+    if name in SHIPPED_TEAM_FILES:
         from agents.learned import SHIPPED_POLICIES, LearnedTeam
 
         return LearnedTeam(SHIPPED_POLICIES[name])

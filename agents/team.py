@@ -47,14 +47,27 @@ class TeamSpec:
                    world.params.ball)
 
 
+# The trained teams that ship as policy files in agents/policies/, by name (make_team's;
+# agents.learned.SHIPPED_POLICIES has the files where they are installed).
+SHIPPED_TEAM_FILES = {"trained": "policies/pure_ppo.zip", "residual": "policies/residual_ppo.zip"}
+
+
+def stated_codec(team: object) -> tuple[bool, float] | None:
+    """How ``team``'s policy file says its actions are read, (relative targets?, their reach
+    in m), or None where it says nothing (a scripted team)."""
+    info = getattr(team, "info", None)
+    if not isinstance(info, dict) or "relative_targets" not in info:
+        return None
+    if not info["relative_targets"]:
+        return False, 1.0
+    return True, float(info.get("relative_reach") or 1.0)
+
+
 def codec_wish(team: object) -> tuple[bool, float]:
     """How ``team`` wants its actions read: (relative targets?, their reach in m). A learned
     policy says so in its file's ``info``; a scripted team reads absolute targets (its
     own commands are absolute: an offset would only clip them)."""
-    info = getattr(team, "info", None)
-    if not isinstance(info, dict) or not info.get("relative_targets"):
-        return False, 1.0
-    return True, float(info.get("relative_reach") or 1.0)
+    return stated_codec(team) or (False, 1.0)
 
 
 @runtime_checkable
@@ -120,9 +133,9 @@ def play_match(env: UbotSoccer2v2, blue: TeamPolicy, yellow: TeamPolicy, seed: i
     policy's ``info``: relative or absolute targets) has them read so in this match."""
     policies = {"blue": blue, "yellow": yellow}
     for team, policy in policies.items():
-        info = getattr(policy, "info", None)
-        if isinstance(info, dict) and "relative_targets" in info:
-            env.set_codec(team, *codec_wish(policy))
+        stated = stated_codec(policy)
+        if stated is not None:
+            env.set_codec(team, *stated)
     observations, infos = env.reset(seed=seed)
     for k, (team, policy) in enumerate(policies.items()):
         policy.reset(TeamSpec.of(env, team), None if seed is None else seed * 2 + k)

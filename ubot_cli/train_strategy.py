@@ -108,9 +108,8 @@ def _changes(args: argparse.Namespace, parser: cli.ArgumentParser) -> dict:
         if (isinstance(start_from, str) and not Path(start_from).is_file()
                 and args.config in SHIPPED_CONFIGS.values()):
             # a shipped config names a shipped policy file as it lies in the repository
-            package, _, relative = start_from.partition("/")
-            found = shipped_file(package, relative) if package == "agents" else None
-            if found is not None and found.is_file():
+            found = shipped_file("agents", start_from.removeprefix("agents/"))
+            if found.is_file():
                 data = {**data, "start_from": str(found)}
         changes.update(data)
     flags = {"algorithm": "algorithm", "total_steps": "total_steps", "n_envs": "n_envs",

@@ -243,9 +243,9 @@ class World:
         self._encoder_cells = memoryview(self._encoders)
         self._duty_cells = memoryview(self.duties)
         self._dribbler_cells = memoryview(self.dribbler)
+        self._rows: tuple | None = None  # native_rows' cache
         # What step() works with, in one tuple: one unpack beats a dozen attribute reads
         # when the arena steps one substep at a time.
-        self._rows: tuple | None = None  # native_rows' cache
         self._stepping = (self._bodies, self._layout, self.n_robots, self._wheel_c,
                           self._robot_c, self._ball_c, self._wheel_s, self._robot_s,
                           self._forces, self._encoders, self.dt, self._max_ball_travel,
