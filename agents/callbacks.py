@@ -5,7 +5,8 @@
 * :class:`RewardTerms`: reward terms (mean per robot-step), goals and match results, logged.
 * :class:`UpdateThreads`: torch threads by phase (collecting, then updating).
 * :class:`Opponents`: curriculum and league, the next opponent of each match between rollouts.
-* :class:`CriticWarmup`: the actor frozen for the first rollouts.
+* :class:`CriticWarmup`: the actor frozen for the first rollouts (and again when a stage asks).
+* :class:`Stages`: the run's stages, each begun at the first rollout after its step.
 * :class:`Evaluation`: every so many steps, matches against the baseline; the best kept.
 * :class:`Checkpoints`: every so many steps, a policy file ``--resume`` goes on from.
 
@@ -101,7 +102,12 @@ class CriticWarmup(BaseCallback):
         self.frozen: list = []
 
     def _on_training_start(self) -> None:
-        if self.left > 0:
+        self.start(self.left)
+
+    def start(self, rollouts: int) -> None:
+        """Freeze the actor for the next ``rollouts`` rollouts' updates."""
+        self.left = rollouts
+        if self.left > 0 and not self.frozen:
             self.frozen = [p for name, p in self.model.policy.named_parameters()
                            if name.startswith(self.ACTOR)]
             for p in self.frozen:
@@ -188,6 +194,72 @@ class Opponents(BaseCallback):
         self._assign()
 
 
+class Stages(BaseCallback):
+    """The run's stages (``TrainConfig.stages``): a stage begins at the first rollout that
+    starts at or after its ``at``. It sets the learning rate, and the evaluations' cadence
+    and size, from then on (``evaluation.follow``); once, it sets the exploration noise anew
+    (``log_std_init``), gives the policy a fresh optimizer (``reset_optimizer``) and
+    freezes the actor for ``critic_warmup_rollouts`` rollouts (``warmup.start``).
+
+    Args:
+        stages: the stage tables, in step order.
+        done: how many had begun before this (a resumed run's checkpoint says).
+        settings: the run's settings with the first ``k`` stages' on top, for ``k``.
+        warmup: the critic warm-up to restart (a new one is added to the model if None).
+        evaluation: the evaluations, if the run has them.
+    """
+
+    def __init__(self, stages: list[dict], *, done: int,
+                 settings: Callable[[int], Any], warmup: CriticWarmup,
+                 evaluation: Evaluation | None) -> None:
+        super().__init__()
+        self.stages, self.done, self.settings = list(stages), done, settings
+        self.warmup, self.evaluation = warmup, evaluation
+
+    def _on_training_start(self) -> None:
+        self.model.stages_done = self.done  # saved with the model, read by a checkpoint
+        if self.done:  # a resumed run: the settings of the stages it had begun
+            self._settle(self.stages[self.done - 1]["at"])
+
+    def _on_rollout_start(self) -> None:
+        while self.done < len(self.stages) and \
+                self.num_timesteps >= self.stages[self.done]["at"]:
+            self._begin(self.stages[self.done])
+
+    def _begin(self, stage: dict) -> None:
+        import torch
+
+        self.done += 1
+        self.model.stages_done = self.done
+        policy = self.model.policy
+        if "log_std_init" in stage:
+            with torch.no_grad():
+                policy.log_std.copy_(torch.as_tensor(
+                    np.broadcast_to(stage["log_std_init"], policy.log_std.shape).copy(),
+                    dtype=policy.log_std.dtype))
+        if stage.get("reset_optimizer"):
+            policy.optimizer = policy.optimizer_class(
+                policy.parameters(), lr=policy.optimizer.param_groups[0]["lr"],
+                **policy.optimizer_kwargs)
+        self._settle(stage["at"])
+        if stage.get("critic_warmup_rollouts"):
+            self.warmup.start(stage["critic_warmup_rollouts"])
+        self.logger.record("train/stage", self.done)
+
+    def _settle(self, since: int) -> None:
+        """The learning rate and the evaluations as the stages begun so far say."""
+        from stable_baselines3.common.utils import FloatSchedule
+
+        settings = self.settings(self.done)
+        self.model.learning_rate = settings.learning_rate
+        self.model.lr_schedule = FloatSchedule(settings.learning_rate)
+        if self.evaluation is not None:
+            self.evaluation.follow(settings, since=since, now=self.num_timesteps)
+
+    def _on_step(self) -> bool:
+        return True
+
+
 class Evaluation(BaseCallback):
     """Every ``every`` steps: ``evaluate`` the policy (saved as ``out/latest.zip``), log it,
     keep the history in ``out/evaluations.json`` and the best as ``out/best.zip``. A resumed
@@ -199,10 +271,11 @@ class Evaluation(BaseCallback):
                  write_json: Callable[[Path, object], None], opponent: str = "baseline") -> None:
         super().__init__()
         self.evaluate, self.every, self.out = evaluate, every, Path(out)
+        self.settings: Any = None  # a stage's settings, once one has begun (follow)
         # a policy file is named by its stem in the log's tag
         self.opponent = Path(opponent).stem if opponent.endswith(".zip") else opponent
         self.save, self.write_json = save, write_json
-        self.next_eval = _next_multiple(start_step, every)
+        self.next_eval = _next_multiple(start_step, every) if every else math.inf
         self.best = -math.inf
         self.history: list[dict] = []
         self.started = time.perf_counter()
@@ -212,6 +285,13 @@ class Evaluation(BaseCallback):
                             if h["step"] <= start_step]
             self.best = max((h["score_rate"] for h in self.history), default=-math.inf)
 
+    def follow(self, settings: Any, *, since: int, now: int) -> None:
+        """From now on, evaluate as ``settings`` say (``eval_every``, ``eval_matches``), every
+        ``eval_every`` steps counted from ``since`` (the stage's first step)."""
+        self.settings, self.every = settings, settings.eval_every
+        self.next_eval = since + (max(0, now - since) // self.every + 1) * self.every \
+            if self.every else math.inf
+
     def _on_step(self) -> bool:
         return True
 
@@ -219,7 +299,8 @@ class Evaluation(BaseCallback):
         if self.num_timesteps < self.next_eval:
             return
         self.next_eval += self.every
-        summary = self.evaluate(self.save(self.model, self.out / "latest.zip"))
+        summary = self.evaluate(self.save(self.model, self.out / "latest.zip"),
+                                *([self.settings] if self.settings is not None else []))
         overall = summary.overall
         row = {"step": int(self.num_timesteps), "opponent": self.opponent,
                "score_rate": overall.score_rate,

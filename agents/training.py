@@ -21,6 +21,9 @@ and is saved beside its outputs, so a run can be repeated or resumed:
   goals for and against and the match results seen in training, and a
   periodic evaluation against the baseline (``agents.evaluation_matches``), which
   also keeps the best policy so far;
+* **stages**: at given steps the run changes its learning rate, sets its exploration noise
+  anew, starts a fresh optimizer, warms its critic up again, or evaluates differently
+  (:class:`Stage`), so a recipe of several phases is one command and resumes as one run;
 * checkpoints every ``checkpoint_every`` steps and when stopped (Ctrl-C, SIGTERM), each a
   policy file written whole; a run resumes from its own folder and config
   (:func:`resume_point`, :func:`resumed_config`), and a new run never writes into another's
@@ -77,6 +80,11 @@ FIXED_BY_THE_MODEL = ("algorithm", "net_arch", "log_std_init", "prior", "residua
 FEATURES = ("plain", "ego")  # what the layers see: the scaled observation, or it + EgoFeatures
 ACTIVATIONS = ("tanh", "relu")
 ENV_OPTIONS = ("command_rate", "dribbler_level", "warmup_ticks", "robots")
+# What a stage may change (TrainConfig.stages): the settings it sets from then on, and
+# what it does once (log_std_init: the exploration noise set anew; critic_warmup_rollouts:
+# the actor frozen again for that many rollouts; reset_optimizer: Adam's moments dropped).
+STAGE_SETTINGS = ("learning_rate", "eval_every", "eval_matches")
+STAGE_ONCE = ("log_std_init", "critic_warmup_rollouts", "reset_optimizer")
 
 
 def team_problem(spec: object) -> str | None:
@@ -142,6 +150,9 @@ class TrainConfig:
     imitation_rounds: int = 0
     imitation_round_matches: int = 20
     imitation_beta: float = 0.5
+    # stages: [{at = step, learning_rate = ..., log_std_init = ..., ...}, ...] in step
+    # order (STAGE_SETTINGS, STAGE_ONCE; in TOML, [[train.stages]] tables); on-policy only
+    stages: list = field(default_factory=list)
     # reward weights, RewardWeights' field names
     reward: dict = field(default_factory=dict)
     # the network and the algorithm
@@ -265,10 +276,54 @@ class TrainConfig:
         require(self, "opponent", self.opponent != SELF_PLAY or not (
             self.curriculum or self.league_every),
             "'self' plays itself: it takes no curriculum and no league")
+        self._check_stages()
         robots = self.n_envs * self.robots_per_match
         require(self, "batch_size", self.algorithm not in ON_POLICY
                 or self.batch_size <= self.n_steps * robots,
                 f"exceeds a rollout ({self.n_steps} steps × {robots} robots)")
+
+    def _check_stages(self) -> None:
+        require(self, "stages", isinstance(self.stages, list | tuple),
+                "must be a list of tables {at = step, setting = value, ...}")
+        require(self, "stages", not self.stages or self.algorithm in ON_POLICY,
+                "needs an on-policy algorithm (PPO, A2C)")
+        last = 0
+        for k, stage in enumerate(self.stages):
+            name = f"TrainConfig.stages[{k}]"  # the errors name the stage and its setting
+
+            def check(ok: bool, what: str, why: str, name: str = name) -> None:
+                if not ok:
+                    raise ParameterError(f"{name}{what} {why}")
+
+            check(isinstance(stage, dict), "", f"must be a table (got {stage!r})")
+            at = stage.get("at")
+            check(isinstance(at, int) and not isinstance(at, bool)
+                  and last < at < self.total_steps, ".at", f"must be a step after the previous "
+                  f"stage's and before total_steps ({self.total_steps}) (got {at!r})")
+            last = at
+            unknown = sorted(set(stage) - {"at", *STAGE_SETTINGS, *STAGE_ONCE})
+            check(not unknown, "", f"has unknown settings {unknown}; a stage sets "
+                  f"{', '.join(STAGE_SETTINGS + STAGE_ONCE)}")
+            check(isinstance(stage.get("reset_optimizer", False), bool), ".reset_optimizer",
+                  f"must be true or false (got {stage.get('reset_optimizer')!r})")
+            values = {k: v for k, v in stage.items() if k not in ("at", "reset_optimizer")}
+            try:  # each value under the field's own rules
+                dataclasses.replace(self, stages=[], **values)
+            except ParameterError as error:  # "TrainConfig.<field> ..." -> the stage's
+                raise ParameterError(str(error).replace("TrainConfig", name, 1)) from None
+
+    def in_stage(self, done: int) -> TrainConfig:
+        """The config as it stands once the first ``done`` stages have begun: their
+        settings (STAGE_SETTINGS) on top of the run's."""
+        changes: dict = {}
+        for stage in self.stages[:done]:
+            changes.update({k: v for k, v in stage.items() if k in STAGE_SETTINGS})
+        return dataclasses.replace(self, **changes) if changes else self
+
+    def stages_due(self, step: int) -> int:
+        """How many stages are due by ``step`` (each begins at the first rollout that
+        starts at or after its ``at``; a checkpoint records how many had begun)."""
+        return sum(stage["at"] <= step for stage in self.stages)
 
     @property
     def robots_per_match(self) -> int:
@@ -509,9 +564,11 @@ def __getattr__(name: str) -> Any:  # UpdateThreads needs SB3: imported on first
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def make_callbacks(config: TrainConfig, out: Path, start_step: int = 0) -> list:
+def make_callbacks(config: TrainConfig, out: Path, start_step: int = 0,
+                   stages_done: int = 0) -> list:
     """The run's SB3 callbacks (agents.callbacks: reward terms, torch threads, opponents,
-    warm-up, evaluation, checkpoints), given what each needs from ``config``."""
+    warm-up, stages, evaluation, checkpoints), given what each needs from ``config``.
+    ``stages_done``: how many of its stages a resumed run had begun."""
     from agents import callbacks as cb
 
     def save(model: Any, path: Path) -> Path:
@@ -525,13 +582,19 @@ def make_callbacks(config: TrainConfig, out: Path, start_step: int = 0) -> list:
             league_dir=out / "league", league_every=config.league_every,
             league_share=config.league_share, league_size=config.league_size,
             seed=config.seed + 7, start_step=start_step, save=save))
-    if config.critic_warmup_rollouts and start_step == 0:
-        callbacks.append(cb.CriticWarmup(config.critic_warmup_rollouts))
-    if config.eval_every:
-        callbacks.append(cb.Evaluation(
-            lambda path: evaluate_policy(path, config), every=config.eval_every, out=out,
-            start_step=start_step, save=save, write_json=_write_json,
-            opponent=config.eval_team))
+    evaluation = cb.Evaluation(
+        lambda path, settings=config: evaluate_policy(path, settings), every=config.eval_every,
+        out=out, start_step=start_step, save=save, write_json=_write_json,
+        opponent=config.eval_team) if config.eval_every or any(
+            s.get("eval_every") for s in config.stages) else None
+    warmup = cb.CriticWarmup(config.critic_warmup_rollouts if start_step == 0 else 0)
+    if config.stages:  # before the warm-up, which counts the rollouts a stage restarts
+        callbacks.append(cb.Stages(config.stages, done=stages_done, settings=config.in_stage,
+                                   warmup=warmup, evaluation=evaluation))
+    if warmup.left or config.stages:
+        callbacks.append(warmup)
+    if evaluation is not None:
+        callbacks.append(evaluation)
     if config.checkpoint_every:
         callbacks.append(cb.Checkpoints(lambda model: save_checkpoint(model, config, out),
                                         every=config.checkpoint_every, start_step=start_step))
@@ -542,7 +605,8 @@ def save_checkpoint(model: Any, config: TrainConfig, out: Path) -> Path:
     """``out/checkpoints/model_<step>_steps.zip`` now, atomically."""
     step = int(model.num_timesteps)
     return save_policy_atomically(model, Path(out) / "checkpoints" / f"model_{step}_steps.zip",
-                                  **config.policy_info(), steps=step)
+                                  **config.policy_info(), steps=step,
+                                  stages_done=int(getattr(model, "stages_done", 0)))
 
 
 def _say(text: str) -> None:
@@ -808,12 +872,14 @@ def train(config: TrainConfig, out: str | Path, resume: str | Path | ResumePoint
         if resume is not None:
             model = load_for_resume(resume.checkpoint, config, env, str(out / "tb"))
             start_step = model.num_timesteps
+            stages_done = read_policy_info(resume.checkpoint).get(
+                "stages_done", config.stages_due(start_step))
         else:
             model = build_model(config, env, str(out / "tb"))
-            start_step = 0
+            start_step = stages_done = 0
             if config.imitation_matches:
                 clone_baseline(model, config, out)
-        callbacks = make_callbacks(config, out, start_step)
+        callbacks = make_callbacks(config, out, start_step, stages_done)
         remaining = max(0, config.total_steps - start_step)
         try:
             model.learn(remaining, callback=callbacks, progress_bar=progress_bar,

@@ -59,6 +59,7 @@ BAD_VALUE = {
     "gae_lambda": 1.01, "clip_range": 0, "ent_coef": -0.1, "vf_coef": float("inf"),
     "max_grad_norm": 0, "target_kl": -0.01, "eval_every": -1, "eval_matches": 0,
     "eval_workers": 0, "checkpoint_every": "often", "torch_threads": 0, "update_threads": 2.0,
+    "stages": [{"at": 0}],
 }
 
 
@@ -81,6 +82,80 @@ def test_every_field_is_checked_at_construction_naming_it() -> None:
                         ("env_options", {"robots": "no/such/robot.json"})]:
         with pytest.raises(ParameterError, match=rf"TrainConfig\.{name}\b"):
             TrainConfig(**{name: value})
+
+
+@pytest.mark.parametrize("stages, match", [
+    ({"at": 100}, r"stages must be a list of tables"),
+    ([100], r"stages\[0\] must be a table"),
+    ([{"at": 300}, {"at": 200}], r"stages\[1\]\.at must be a step after"),
+    ([{"at": 5_000_000}], r"stages\[0\]\.at .*before total_steps"),
+    ([{"at": 10, "gamma": 0.9}], r"stages\[0\] has unknown settings \['gamma'\]"),
+    ([{"at": 10, "learning_rate": -1.0}], r"stages\[0\]\.learning_rate must be > 0"),
+    ([{"at": 10, "log_std_init": [-3.0] * 5}], r"stages\[0\]\.log_std_init must be"),
+    ([{"at": 10, "reset_optimizer": "yes"}], r"stages\[0\]\.reset_optimizer must be true"),
+])
+def test_stages_are_checked_at_construction_naming_the_stage(stages, match) -> None:
+    from controllers.param_checks import ParameterError
+
+    with pytest.raises(ParameterError, match=rf"^TrainConfig\.{match}"):
+        TrainConfig(total_steps=1000, stages=stages)
+    with pytest.raises(ParameterError, match="on-policy"):
+        TrainConfig(algorithm="SAC", stages=[{"at": 10}])
+
+
+def test_a_stage_sets_its_settings_from_then_on_and_its_resets_once() -> None:
+    config = TrainConfig(total_steps=1000, learning_rate=1e-4, eval_matches=20, stages=[
+        {"at": 100, "learning_rate": 5e-5, "log_std_init": -3.0, "critic_warmup_rollouts": 2},
+        {"at": 200, "eval_matches": 40, "eval_every": 50}])
+    assert config.in_stage(0) is config
+    first, second = config.in_stage(1), config.in_stage(2)
+    assert (first.learning_rate, first.eval_matches) == (5e-5, 20)
+    assert (second.learning_rate, second.eval_matches, second.eval_every) == (5e-5, 40, 50)
+    assert second.log_std_init == -1.0 and second.critic_warmup_rollouts == 0  # once only
+    assert [config.stages_due(s) for s in (99, 100, 250)] == [0, 1, 2]
+
+
+def test_a_run_with_a_stage_changes_at_its_step_and_resumes_past_it(tmp_path) -> None:
+    # a rollout is 64 steps × 2 matches × 2 robots = 256 robot-decisions, 2 updates of 128
+    stage = {"at": 256, "learning_rate": 1e-5, "log_std_init": -4.0, "reset_optimizer": True,
+             "critic_warmup_rollouts": 1}
+    config = TrainConfig(total_steps=768, opponent="still", learning_rate=3e-4, seed=2,
+                         stages=[stage], **TINY)
+    out = tmp_path / "run"
+    train(config, out, progress_bar=False)
+    checkpoints = {int(p.stem.split("_")[1]): p for p in (out / "checkpoints").glob("*.zip")}
+    # the checkpoint at 256 comes at the first rollout's last step: the stage begins after
+    assert [read_policy_info(checkpoints[s])["stages_done"] for s in (256, 512, 768)] == \
+        [0, 1, 1]
+    model = load_model(out / "final.zip")
+    assert model.learning_rate == 1e-5 and model.lr_schedule(1.0) == 1e-5
+    assert model.policy.log_std.detach().numpy() == pytest.approx(-4.0, abs=0.01)  # σ anew
+
+    def adam_steps(model, prefix: str) -> int:
+        name_of = {id(p): n for n, p in model.policy.named_parameters()}
+        state = model.policy.optimizer.state
+        return int(next(state[p]["step"] for g in model.policy.optimizer.param_groups
+                        for p in g["params"] if name_of[id(p)].startswith(prefix)
+                        and p in state))
+
+    # a fresh Adam at 256: the critic has the 2 stage updates' 4 steps, not 6; the actor,
+    # frozen for the first stage update, 2
+    assert adam_steps(model, "value_net") == 4 and adam_steps(model, "action_net") == 2
+
+    # resumed past the stage: its learning rate again, but no second reset or warm-up: the
+    # same Adam goes on (the critic's 2 steps at 768, then 2 more), the actor moves at once
+    resumed = tmp_path / "resumed"
+    train(TrainConfig(**{**config.to_dict(), "total_steps": 1024}), resumed,
+          resume=checkpoints[768], progress_bar=False)
+    again = load_model(resumed / "final.zip")
+    assert again.learning_rate == 1e-5
+    assert adam_steps(load_model(checkpoints[768]), "value_net") == 2
+    assert adam_steps(again, "value_net") == 4 and adam_steps(again, "action_net") == 2
+    # resumed before the stage began: it begins then, as in the run that went through
+    redo = tmp_path / "redo"
+    train(config, redo, resume=checkpoints[256], progress_bar=False)
+    assert load_model(redo / "final.zip").policy.log_std.detach().numpy() == \
+        pytest.approx(-4.0, abs=0.01)
 
 
 def test_a_config_is_checked_without_loading_torch() -> None:
