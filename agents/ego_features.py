@@ -35,6 +35,7 @@ from teamserver.observation import OBS_INDEX, OBS_SIZE
 LENGTH_SCALE = 3.0  # m; offsets are divided by this (about the field's half length)
 BALL_ROLL_CAP_S = 1.0  # s; the ball is rolled on along its velocity by its age, at most this
 OBJECTS = ("ball", "mate", "opp0", "opp1", "goal_for", "goal_against")
+OBSERVED = ("ball", "mate_status", "opp0_vision", "opp1_vision")  # OBJECTS' first four
 EGO_SIZE = len(OBJECTS) * 5 + 4 + 3 + 2
 
 
@@ -57,51 +58,48 @@ class EgoFeatures(BaseFeaturesExtractor):
             raise ValueError(f"EgoFeatures needs {OBS_SIZE} scales (got {len(scale)})")
         self.register_buffer("scale", torch.as_tensor(list(scale), dtype=torch.float32))
         self.half_length = float(half_length)
+        # Where the observed objects' coordinates are, in OBJECTS' order (the goals are
+        # added in forward); one gather for all (not a buffer: the policy file has none).
+        self._x = [OBS_INDEX[f"{name}_x"] for name in OBSERVED]
+        self._y = [OBS_INDEX[f"{name}_y"] for name in OBSERVED]
+        self._own = [OBS_INDEX[name] for name in (
+            "self_status_x", "self_status_y", "self_status_cos", "self_status_sin",
+            "ball_age", "ball_vx", "ball_vy")]
 
     def forward(self, observations: torch.Tensor) -> torch.Tensor:
+        # A few whole-tensor operations, not one per object: a rollout step calls this for a
+        # handful of rows, where each torch call's overhead is what it costs.
         o = observations[..., :OBS_SIZE] * self.scale  # SI units again
-
-        def col(name: str) -> torch.Tensor:
-            return o[..., OBS_INDEX[name]]
-
-        mx, my = col("self_status_x"), col("self_status_y")
-        c, s = col("self_status_cos"), col("self_status_sin")
-        age = torch.clamp(col("ball_age"), 0.0, BALL_ROLL_CAP_S)
-        bvx, bvy = col("ball_vx"), col("ball_vy")
-        ball = (col("ball_x") + bvx * age, col("ball_y") + bvy * age)
+        mx, my, c, s, age, bvx, bvy = o[..., self._own].split(1, dim=-1)  # each (..., 1)
+        age = torch.clamp(age, 0.0, BALL_ROLL_CAP_S)
+        xs, ys = o[..., self._x], o[..., self._y]  # ball (not rolled yet), mate, opponents
+        ball_x, ball_y = xs[..., :1] + bvx * age, ys[..., :1] + bvy * age
+        goal = torch.full_like(mx, self.half_length)
         zeros = torch.zeros_like(mx)
-        points = {
-            "ball": ball,
-            "mate": (col("mate_status_x"), col("mate_status_y")),
-            "opp0": (col("opp0_vision_x"), col("opp0_vision_y")),
-            "opp1": (col("opp1_vision_x"), col("opp1_vision_y")),
-            "goal_for": (zeros + self.half_length, zeros),
-            "goal_against": (zeros - self.half_length, zeros),
-        }
-        out = []
+        px = torch.cat([ball_x, xs[..., 1:], zeros + goal, zeros - goal], dim=-1)
+        py = torch.cat([ball_y, ys[..., 1:], zeros, zeros], dim=-1)
 
         def turned(dx: torch.Tensor, dy: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
             return c * dx + s * dy, -s * dx + c * dy  # into the robot's frame
 
-        for name in OBJECTS:
-            px, py = points[name]
-            dx, dy = px - mx, py - my
-            fx, fy = turned(dx, dy)
-            dist = torch.sqrt(dx * dx + dy * dy + 1e-9)
-            out += [dx / LENGTH_SCALE, dy / LENGTH_SCALE, fx / LENGTH_SCALE, fy / LENGTH_SCALE,
-                    dist / LENGTH_SCALE]
-        gx, gy = self.half_length - ball[0], -ball[1]
+        dx, dy = px - mx, py - my
+        fx, fy = turned(dx, dy)
+        dist = torch.sqrt(dx * dx + dy * dy + 1e-9)
+        # per object: dx, dy, fx, fy, dist (OBJECTS' order)
+        objects = torch.stack([dx, dy, fx, fy, dist], dim=-1) / LENGTH_SCALE
+        gx, gy = self.half_length - ball_x, -ball_y
         to_goal = torch.sqrt(gx * gx + gy * gy + 1e-9)
         ux, uy = gx / to_goal, gy / to_goal
-        fx, fy = turned(ux, uy)
-        out += [ux, uy, fx, fy]
-        own_x, own_y = ball[0] + self.half_length, ball[1]
-        mate_x, mate_y = ball[0] - points["mate"][0], ball[1] - points["mate"][1]
-        out += [to_goal / LENGTH_SCALE, torch.sqrt(own_x * own_x + own_y * own_y) / LENGTH_SCALE,
-                torch.sqrt(mate_x * mate_x + mate_y * mate_y + 1e-9) / LENGTH_SCALE]
+        ufx, ufy = turned(ux, uy)
+        own_x, own_y = ball_x + self.half_length, ball_y
+        mate_x, mate_y = ball_x - px[..., 1:2], ball_y - py[..., 1:2]
         vx, vy = turned(bvx, bvy)
-        out += [vx / 3.0, vy / 3.0]
-        return torch.cat([observations, torch.stack(out, dim=-1)], dim=-1)
+        rest = torch.cat([
+            ux, uy, ufx, ufy,
+            to_goal / LENGTH_SCALE, torch.sqrt(own_x * own_x + own_y * own_y) / LENGTH_SCALE,
+            torch.sqrt(mate_x * mate_x + mate_y * mate_y + 1e-9) / LENGTH_SCALE,
+            vx / 3.0, vy / 3.0], dim=-1)
+        return torch.cat([observations, objects.flatten(-2), rest], dim=-1)
 
 
 __all__ = ["EgoFeatures", "EGO_SIZE"]
