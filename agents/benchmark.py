@@ -111,6 +111,62 @@ def bench_ppo_both_cores(opponent: str, rollouts: int, n_envs: int = 4) -> dict:
     return {"collecting": decisions / clock.collecting, "overall": decisions / wall}
 
 
+def bench_recipe_ppo(config_name: str, rollouts: int, rollout_workers: bool) -> dict:
+    """PPO as a shipped recipe trains (``agents/configs/<config_name>.toml``: its network,
+    features, codec and match processes, from a fresh model), its rollouts collected by
+    SB3's loop or in the match processes (``rollout_workers``): robot-decisions per second
+    while collecting and overall, after one warm-up rollout."""
+    import tempfile
+    from pathlib import Path
+
+    import torch
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from agents.training import TrainConfig, build_model, make_callbacks
+    from agents.training_env import make_team_vec_env
+    from agents.worker_rollouts import use_rollout_workers
+    from ubot_env.shipped import shipped_file
+
+    class RolloutClock(BaseCallback):  # the first rollout and its update are the warm-up
+        def _on_training_start(self) -> None:
+            self.collecting, self.began, self.count, self.measured_from = 0.0, 0.0, 0, 0.0
+
+        def _on_rollout_start(self) -> None:
+            self.began = time.perf_counter()
+            if self.count == 1:
+                self.measured_from = self.began
+
+        def _on_rollout_end(self) -> None:
+            self.count += 1
+            if self.count > 1:
+                self.collecting += time.perf_counter() - self.began
+
+        def _on_step(self) -> bool:
+            return True
+
+    config = TrainConfig.from_file(shipped_file("agents", f"configs/{config_name}.toml"),
+                                   eval_every=0, checkpoint_every=0, stages=[],
+                                   imitation_matches=0, imitation_rounds=0,
+                                   critic_warmup_rollouts=0, start_from=None,
+                                   rollout_workers=rollout_workers)
+    torch.set_num_threads(config.torch_threads)
+    venv = VecMonitor(make_team_vec_env(config.n_envs, opponent=config.opponent, seed=0,
+                                        **config.env_kwargs()))
+    model = build_model(config, venv, None)
+    if rollout_workers:
+        use_rollout_workers(model)
+    per_rollout = config.n_steps * venv.num_envs
+    clock = RolloutClock()
+    with tempfile.TemporaryDirectory() as out:
+        callbacks = make_callbacks(config, Path(out)) + [clock]
+        model.learn((rollouts + 1) * per_rollout, callback=callbacks)
+        wall = time.perf_counter() - clock.measured_from
+    venv.close()
+    decisions = rollouts * per_rollout
+    return {"collecting": decisions / clock.collecting, "overall": decisions / wall}
+
+
 def plain_python_row(seconds: float, repeats: int) -> dict:
     """The env row with baseline actions in a subprocess that ignores the compiled build."""
     code = ("import json; from agents.benchmark import env_row; "

@@ -42,7 +42,8 @@ def save_policy(model: Any, path: str | Path, **info: Any) -> Path:
     setattr(model, POLICY_INFO_KEY, {"algorithm": algorithm, **info})
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    model.save(path, include=[POLICY_INFO_KEY])
+    # collect_rollouts: agents.worker_rollouts' method on this model, not part of the policy
+    model.save(path, include=[POLICY_INFO_KEY], exclude=["collect_rollouts"])
     return path if path.suffix == ".zip" else path.with_suffix(".zip")
 
 

@@ -182,6 +182,9 @@ class TrainConfig:
     eval_matches: int = 20
     eval_workers: int = 2
     checkpoint_every: int = 500_000
+    # each match process runs the policy itself for a whole rollout (agents.worker_rollouts)
+    # instead of the learner stepping all matches decision by decision: faster on few cores
+    rollout_workers: bool = False
     torch_threads: int = 1  # while the match workers collect: they have the cores
     update_threads: int = 2  # while they wait for the gradient steps (2 cores here)
 
@@ -210,7 +213,9 @@ class TrainConfig:
                 f"must be one of {', '.join(sorted(VISION_PROFILES))}")
         require_positive(self, "match_s", "learning_rate", "clip_range", "max_grad_norm",
                          "relative_reach")
-        for name in ("relative_targets", "goal_ends_episode"):
+        require(self, "rollout_workers", not self.rollout_workers or
+                self.algorithm in ON_POLICY, "needs an on-policy algorithm (PPO, A2C)")
+        for name in ("relative_targets", "goal_ends_episode", "rollout_workers"):
             require(self, name, isinstance(getattr(self, name), bool), "must be true or false")
         require_int(self, "decision_ticks", 1)
         self._check_env_options()
@@ -879,6 +884,10 @@ def train(config: TrainConfig, out: str | Path, resume: str | Path | ResumePoint
             start_step = stages_done = 0
             if config.imitation_matches:
                 clone_baseline(model, config, out)
+        if config.rollout_workers:
+            from agents.worker_rollouts import use_rollout_workers
+
+            use_rollout_workers(model)
         callbacks = make_callbacks(config, out, start_step, stages_done)
         remaining = max(0, config.total_steps - start_step)
         try:

@@ -236,6 +236,16 @@ class TeamEnv(gymnasium.Env):
                 "agent_rewards": agent_rewards, "reward_terms": terms, "score": score,
                 "events": infos[me[0]]["events"], "match_time_s": infos[me[0]]["match_time_s"]}
 
+    def current_observation(self) -> np.ndarray:
+        """The observation the learner's rows have now (what the last reset or step gave)."""
+        return self._own(self._observations)
+
+    def run(self, function: Callable[..., Any], *args: Any) -> Any:
+        """``function(self, *args)`` here, in the match's own process (a vector env's
+        ``env_method("run", ...)``): how ``agents.worker_rollouts`` plays a whole rollout
+        where the match is."""
+        return function(self, *args)
+
     def render(self):
         return self.match.render_frame() if self.render_mode == "rgb_array" else None
 

@@ -19,8 +19,10 @@ Then, over both cores: SB3 ``SubprocVecEnv`` scaling (1 and 2 match processes,
 random actions); PPO as training runs it (4 match processes, the residual on the
 baseline, n_steps 512, batch 1024, 5 epochs) against the baseline and in
 self-play, robot-decisions per second while collecting and overall (updates
-included); env ``reset`` time; and a pyinstrument profile of the env step with
-baseline actions (``--profile``, an HTML file, the top of it printed).
+included); PPO as the pure recipe trains (``pure_ppo.toml``), its rollouts collected by
+SB3's loop and in the match processes (``rollout_workers``), with the ratio; env
+``reset`` time; and a pyinstrument profile of the env step with baseline actions
+(``--profile``, an HTML file, the top of it printed).
 Goals (issue 8): the full stack ≥ 100× real time on one core; PPO ≥ 3000
 robot-decisions/s over both cores. The 2v2 env beside VMAS and rSoccer, in one run:
 ``python -m ubot_cli.bench_peers`` (docs/performance.md).
@@ -36,6 +38,7 @@ from agents.benchmark import (
     bench_env,
     bench_ppo,
     bench_ppo_both_cores,
+    bench_recipe_ppo,
     bench_vec_scaling,
     env_row,
     plain_python_row,
@@ -139,19 +142,30 @@ def main(argv: list[str] | None = None) -> dict:
     for name, rates in ppo_runs.items():
         print(f"  {name:<12} collecting {rates['collecting']:6.0f}   overall (with updates) "
               f"{rates['overall']:6.0f}")
+    recipe = {name: bench_recipe_ppo("pure_ppo", args.ppo_rollouts, workers)
+              for name, workers in (("SB3's loop", False), ("rollout_workers", True))}
+    print("PPO as the pure recipe trains (pure_ppo.toml: ego features, 2×256 ReLU, 4 match "
+          "processes, vs baseline), robot-decisions/s:")
+    for name, rates in recipe.items():
+        print(f"  {name:<16} collecting {rates['collecting']:6.0f}   overall (with updates) "
+              f"{rates['overall']:6.0f}")
+    faster = recipe["rollout_workers"]["overall"] / recipe["SB3's loop"]["overall"]
+    print(f"  rollouts in the match processes: {faster:.2f}× overall")
     reset_s = bench_reset(5)
     print(f"env reset: {reset_s * 1e3:.1f} ms")
     extra = {"vec_env_steps_per_s_1": one, "vec_env_steps_per_s_2": two,
              "vec_scaling": two / one, "reset_ms": reset_s * 1e3,
              "ppo_decisions_per_s_one_core": ppo, "ppo_both_cores": ppo_runs,
+             "ppo_pure_recipe": recipe,
              "compiled": str(compiled.state())}
     report_goal("full 2v2 stack (env.step, baseline actions)",
                 rows["2v2 env, baseline actions"]["real_time_factor"], GOAL_STACK_RTF)
-    best = max(ppo_runs.values(), key=lambda rates: rates["overall"])
+    best = max([*ppo_runs.values(), *recipe.values()], key=lambda rates: rates["overall"])
     print(f"goal: PPO ≥ {GOAL_PPO_DECISIONS:.0f} robot-decisions/s over both cores — "
           f"{'met' if best['overall'] >= GOAL_PPO_DECISIONS else 'NOT met'} "
-          f"(best overall {best['overall']:.0f}, self-play; against the baseline "
-          f"{ppo_runs['vs baseline']['overall']:.0f})")
+          f"(best overall {best['overall']:.0f}; against the baseline "
+          f"{ppo_runs['vs baseline']['overall']:.0f}, the pure recipe "
+          f"{recipe['rollout_workers']['overall']:.0f} with rollout_workers)")
     if not args.no_profile:
         text = profile_env(min(args.seconds, 10.0), args.profile)
         lines = text.splitlines()

@@ -59,7 +59,7 @@ BAD_VALUE = {
     "gae_lambda": 1.01, "clip_range": 0, "ent_coef": -0.1, "vf_coef": float("inf"),
     "max_grad_norm": 0, "target_kl": -0.01, "eval_every": -1, "eval_matches": 0,
     "eval_workers": 0, "checkpoint_every": "often", "torch_threads": 0, "update_threads": 2.0,
-    "stages": [{"at": 0}],
+    "stages": [{"at": 0}], "rollout_workers": "yes",
 }
 
 

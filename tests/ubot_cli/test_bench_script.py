@@ -22,10 +22,12 @@ def test_bench_prints_every_row_and_writes_json_and_a_profile(tmp_path, capsys) 
         assert row["us_per_tick"] > 0 and row["ratio_to_bare"] >= 0.5
     assert rows["2v2 env, baseline actions"]["teams_us_per_tick"] > 0
     assert out["vec_env_steps_per_s_2"] > 0 and out["reset_ms"] > 0
-    for rates in out["ppo_both_cores"].values():
+    assert list(out["ppo_pure_recipe"]) == ["SB3's loop", "rollout_workers"]
+    for rates in [*out["ppo_both_cores"].values(), *out["ppo_pure_recipe"].values()]:
         assert rates["collecting"] >= rates["overall"] > 0
     saved = json.loads((tmp_path / "b.json").read_text())
     assert saved["both_cores"]["vec_scaling"] == pytest.approx(out["vec_scaling"])
     assert (tmp_path / "p.html").stat().st_size > 1000
     printed = capsys.readouterr().out
     assert "UbotSoccer2v2.step" in printed and "goal: full 2v2 stack" in printed
+    assert "rollouts in the match processes:" in printed
