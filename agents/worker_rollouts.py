@@ -37,6 +37,8 @@ _STATE: dict[str, Any] = {}  # in a match process: its policy copy, its episode'
 def use_rollout_workers(model: Any) -> Any:
     """Make ``model`` (PPO or A2C on a ``SharedPolicyVecEnv`` of ``SubprocVecEnv`` matches)
     collect its rollouts in the match processes; returns the model."""
+    if getattr(model, "use_sde", False):
+        raise ValueError("rollout workers draw plain Gaussian actions: not with use_sde")
     if _shared(model.get_env()) is None:
         raise ValueError("rollout workers need the training env of make_team_vec_env "
                          f"(a SharedPolicyVecEnv), not {type(model.get_env()).__name__}")
@@ -105,17 +107,17 @@ def collect_in_workers(self: Any, env: Any, callback: Any, rollout_buffer: Any,
     obs, actions, rewards = joined("obs"), joined("actions"), joined("rewards")
     starts, values, log_probs = joined("starts"), joined("values"), joined("log_probs")
     dones = joined("dones")
+    last_obs = np.concatenate([part["last_obs"] for part in parts])
     for t in range(n_rollout_steps):
         infos = [info for part in parts for info in part["infos"][t]]
         self.num_timesteps += env.num_envs
         callback.update_locals({"infos": infos, "dones": dones[t], "rewards": rewards[t],
-                                "new_obs": obs[t + 1] if t + 1 < n_rollout_steps else None})
+                                "new_obs": obs[t + 1] if t + 1 < n_rollout_steps else last_obs})
         if not callback.on_step():
             return False
         self._update_info_buffer(infos, dones[t])
         rollout_buffer.add(obs[t], actions[t], rewards[t], starts[t],
                            torch.as_tensor(values[t]), torch.as_tensor(log_probs[t]))
-    last_obs = np.concatenate([part["last_obs"] for part in parts])
     self._last_obs = last_obs
     self._last_episode_starts = dones[-1]
     with torch.no_grad():

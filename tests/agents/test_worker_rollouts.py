@@ -103,3 +103,13 @@ def test_a_run_in_the_workers_trains_saves_and_resumes(tmp_path) -> None:
     assert all(torch.equal(first[k], second[k]) for k in first)
     with pytest.raises(ValueError, match="rollout_workers.*on-policy"):
         TrainConfig(algorithm="SAC", rollout_workers=True)
+
+
+def test_rollout_workers_need_the_matches_of_make_team_vec_env() -> None:
+    import gymnasium
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    model = PPO("MlpPolicy", DummyVecEnv([lambda: gymnasium.make("Pendulum-v1")]), n_steps=64)
+    with pytest.raises(ValueError, match="SharedPolicyVecEnv"):
+        use_rollout_workers(model)
