@@ -83,12 +83,17 @@ class PtyPort:
     which the team server opens. Both ends are raw (no echo, no line editing); writes that
     find the terminal full (nobody reading) are dropped and counted, as a Bluetooth module
     with no connection drops what its robot sends.
+
+    The field's thread reads and writes while another (a test, an operator) may drop or
+    restore the link: one lock keeps a descriptor from being closed, or its number reused by
+    the next terminal, in the middle of a read or write.
     """
 
     def __init__(self, path: str | os.PathLike) -> None:
         self.path = Path(path)
         self._master: int | None = None
         self._slave: int | None = None
+        self._lock = threading.Lock()
         self.bytes_dropped = 0
         self.restore()
 
@@ -103,13 +108,14 @@ class PtyPort:
 
     def restore(self) -> None:
         """Open a fresh terminal and point ``path`` at it (the link is back)."""
-        if self.up:
-            return
-        master, slave = os.openpty()
-        tty.setraw(slave)
-        os.set_blocking(master, False)
-        # Holding the slave open too keeps the master readable while no one has it open.
-        self._master, self._slave = master, slave
+        with self._lock:
+            if self.up:
+                return
+            master, slave = os.openpty()
+            tty.setraw(slave)
+            os.set_blocking(master, False)
+            # Holding the slave open too keeps the master readable while no one has it open.
+            self._master, self._slave = master, slave
         self.path.parent.mkdir(parents=True, exist_ok=True)
         temporary = self.path.with_name(self.path.name + ".new")
         if temporary.is_symlink():
@@ -120,45 +126,46 @@ class PtyPort:
     def drop(self) -> None:
         """Close the terminal and remove ``path`` (the link is gone): the team server's
         port fails on its next read or write."""
-        if not self.up:
-            return
-        for fd in (self._master, self._slave):
-            try:
-                os.close(fd)
-            except OSError:
-                pass
-        self._master = self._slave = None
+        with self._lock:
+            if not self.up:
+                return
+            for fd in (self._master, self._slave):
+                try:
+                    os.close(fd)
+                except OSError:
+                    pass
+            self._master = self._slave = None
         if self.path.is_symlink():
             self.path.unlink()
 
     close = drop
 
     def read(self) -> bytes:
-        if self._master is None:
-            return b""
         chunks = []
-        while True:
-            try:
-                data = os.read(self._master, 4096)
-            except BlockingIOError:
-                break
-            except OSError as exc:
-                if exc.errno == errno.EIO:  # no one has the other end open
+        with self._lock:
+            while self._master is not None:
+                try:
+                    data = os.read(self._master, 4096)
+                except BlockingIOError:
                     break
-                raise
-            if not data:
-                break
-            chunks.append(data)
+                except OSError as exc:
+                    if exc.errno == errno.EIO:  # no one has the other end open
+                        break
+                    raise
+                if not data:
+                    break
+                chunks.append(data)
         return b"".join(chunks)
 
     def write(self, data: bytes) -> None:
-        if self._master is None:
-            self.bytes_dropped += len(data)
-            return
-        try:
-            sent = os.write(self._master, data)
-        except (BlockingIOError, OSError):
-            sent = 0
+        with self._lock:
+            if self._master is None:
+                sent = 0
+            else:
+                try:
+                    sent = os.write(self._master, data)
+                except (BlockingIOError, OSError):
+                    sent = 0
         self.bytes_dropped += len(data) - sent
 
 
