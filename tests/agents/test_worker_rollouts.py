@@ -113,3 +113,15 @@ def test_rollout_workers_need_the_matches_of_make_team_vec_env() -> None:
     model = PPO("MlpPolicy", DummyVecEnv([lambda: gymnasium.make("Pendulum-v1")]), n_steps=64)
     with pytest.raises(ValueError, match="SharedPolicyVecEnv"):
         use_rollout_workers(model)
+
+
+def test_self_play_rollouts_in_the_workers_give_four_robots_a_match(tmp_path) -> None:
+    config = TrainConfig(total_steps=256, opponent="self", rollout_workers=True,
+                         **{**TINY, "n_envs": 1})
+    venv = make_team_vec_env(1, "self", seed=1, subprocess=False, **config.env_kwargs())
+    model = use_rollout_workers(build_model(config, venv, None))
+    seen = Seen()
+    model.learn(128, callback=seen)
+    assert seen.steps[:2] == [4, 8] and seen.robots[0] == [0, 1, 2, 3]
+    assert model.rollout_buffer.observations.shape == (128, venv.observation_space.shape[0])
+    venv.close()
