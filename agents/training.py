@@ -23,7 +23,8 @@ and is saved beside its outputs, so a run can be repeated or resumed:
   also keeps the best policy so far;
 * **stages**: at given steps the run changes its learning rate, sets its exploration noise
   anew, starts a fresh optimizer, warms its critic up again, or evaluates differently
-  (:class:`Stage`), so a recipe of several phases is one command and resumes as one run;
+  (``agents.callbacks.Stages``), so a recipe of several phases is one command and resumes
+  as one run;
 * checkpoints every ``checkpoint_every`` steps and when stopped (Ctrl-C, SIGTERM), each a
   policy file written whole; a run resumes from its own folder and config
   (:func:`resume_point`, :func:`resumed_config`), and a new run never writes into another's
@@ -577,7 +578,8 @@ def make_callbacks(config: TrainConfig, out: Path, start_step: int = 0,
     from agents import callbacks as cb
 
     def save(model: Any, path: Path) -> Path:
-        return save_policy_atomically(model, path, **config.policy_info())
+        return save_policy_atomically(model, path, **config.policy_info(),
+                                      stages_done=stages_done_of(model))
 
     callbacks: list = [cb.RewardTerms(), cb.UpdateThreads(config.torch_threads,
                                                           config.update_threads)]
@@ -611,7 +613,13 @@ def save_checkpoint(model: Any, config: TrainConfig, out: Path) -> Path:
     step = int(model.num_timesteps)
     return save_policy_atomically(model, Path(out) / "checkpoints" / f"model_{step}_steps.zip",
                                   **config.policy_info(), steps=step,
-                                  stages_done=int(getattr(model, "stages_done", 0)))
+                                  stages_done=stages_done_of(model))
+
+
+def stages_done_of(model: Any) -> int:
+    """How many of its run's stages ``model`` had begun (``agents.callbacks.Stages`` keeps
+    the count on it); what a resumed run reads back from the policy file."""
+    return int(getattr(model, "stages_done", 0))
 
 
 def _say(text: str) -> None:
@@ -902,7 +910,8 @@ def train(config: TrainConfig, out: str | Path, resume: str | Path | ResumePoint
             raise
         wall = time.perf_counter() - start
         final = save_policy_atomically(model, out / "final.zip", **config.policy_info(),
-                                       steps=int(model.num_timesteps), wall_s=round(wall, 1))
+                                       steps=int(model.num_timesteps), wall_s=round(wall, 1),
+                                       stages_done=stages_done_of(model))
     finally:
         _close(env)
     summary = {"final": str(final), "steps": int(model.num_timesteps), "wall_s": wall,

@@ -127,6 +127,7 @@ def test_a_run_with_a_stage_changes_at_its_step_and_resumes_past_it(tmp_path) ->
     # the checkpoint at 256 comes at the first rollout's last step: the stage begins after
     assert [read_policy_info(checkpoints[s])["stages_done"] for s in (256, 512, 768)] == \
         [0, 1, 1]
+    assert read_policy_info(out / "final.zip")["stages_done"] == 1  # resumable from it too
     model = load_model(out / "final.zip")
     assert model.learning_rate == 1e-5 and model.lr_schedule(1.0) == 1e-5
     assert model.policy.log_std.detach().numpy() == pytest.approx(-4.0, abs=0.01)  # σ anew
