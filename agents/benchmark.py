@@ -111,11 +111,13 @@ def bench_ppo_both_cores(opponent: str, rollouts: int, n_envs: int = 4) -> dict:
     return {"collecting": decisions / clock.collecting, "overall": decisions / wall}
 
 
-def bench_recipe_ppo(config_name: str, rollouts: int, rollout_workers: bool) -> dict:
+def bench_recipe_ppo(config_name: str, rollouts: int, rollout_workers: bool,
+                     match_processes: int = 0) -> dict:
     """PPO as a shipped recipe trains (``agents/configs/<config_name>.toml``: its network,
-    features, codec and match processes, from a fresh model), its rollouts collected by
-    SB3's loop or in the match processes (``rollout_workers``): robot-decisions per second
-    while collecting and overall, after one warm-up rollout."""
+    features, codec and matches, from a fresh model), its rollouts collected by SB3's loop
+    or in the match processes (``rollout_workers``), the matches in ``match_processes``
+    processes (0: one each): robot-decisions per second while collecting and overall,
+    after one warm-up rollout."""
     import tempfile
     from pathlib import Path
 
@@ -149,9 +151,11 @@ def bench_recipe_ppo(config_name: str, rollouts: int, rollout_workers: bool) -> 
                                    eval_every=0, checkpoint_every=0, stages=[],
                                    imitation_matches=0, imitation_rounds=0,
                                    critic_warmup_rollouts=0, start_from=None,
-                                   rollout_workers=rollout_workers)
+                                   rollout_workers=rollout_workers,
+                                   match_processes=match_processes)
     torch.set_num_threads(config.torch_threads)
     venv = VecMonitor(make_team_vec_env(config.n_envs, opponent=config.opponent, seed=0,
+                                        processes=config.match_processes or None,
                                         **config.env_kwargs()))
     model = build_model(config, venv, None)
     if rollout_workers:

@@ -186,6 +186,9 @@ class TrainConfig:
     # each match process runs the policy itself for a whole rollout (agents.worker_rollouts)
     # instead of the learner stepping all matches decision by decision: faster on few cores
     rollout_workers: bool = False
+    # the processes the matches run in (0: one per match); several matches to a process
+    # take turns in it, and with rollout_workers share one forward pass a step
+    match_processes: int = 0
     torch_threads: int = 1  # while the match workers collect: they have the cores
     update_threads: int = 2  # while they wait for the gradient steps (2 cores here)
 
@@ -219,6 +222,10 @@ class TrainConfig:
         for name in ("relative_targets", "goal_ends_episode", "rollout_workers"):
             require(self, name, isinstance(getattr(self, name), bool), "must be true or false")
         require_int(self, "decision_ticks", 1)
+        require(self, "match_processes", isinstance(self.match_processes, int) and not
+                isinstance(self.match_processes, bool) and self.match_processes >= 0 and (
+                    self.match_processes == 0 or self.n_envs % self.match_processes == 0),
+                f"must be 0 (one process per match) or divide n_envs ({self.n_envs})")
         self._check_env_options()
         require_non_negative(self, "ent_coef", "vf_coef")
         if isinstance(self.log_std_init, list | tuple):
@@ -879,7 +886,9 @@ def train(config: TrainConfig, out: str | Path, resume: str | Path | ResumePoint
 
     # VecMonitor: SB3's own episode return and length per robot (rollout/ep_rew_mean)
     env = VecMonitor(make_team_vec_env(config.n_envs, opponent=config.opponent_at(0),
-                                       seed=config.seed, **config.env_kwargs()))
+                                       seed=config.seed,
+                                       processes=config.match_processes or None,
+                                       **config.env_kwargs()))
     start = time.perf_counter()
     try:
         if resume is not None:

@@ -384,9 +384,10 @@ class SharedPolicyVecEnv(VecEnv):
 
 def make_team_vec_env(n_envs: int, opponent: OpponentSpec = "baseline", seed: int = 0,
                       subprocess: bool = True, start_method: str = "forkserver",
-                      **env_kwargs: Any) -> SharedPolicyVecEnv:
-    """``n_envs`` matches (one process each when ``subprocess``), ``2 · n_envs`` robots
-    (``4 · n_envs`` with ``opponent="self"``)."""
+                      processes: int | None = None, **env_kwargs: Any) -> SharedPolicyVecEnv:
+    """``n_envs`` matches (one process each when ``subprocess``, or ``processes`` processes
+    of ``n_envs / processes`` matches each, ``agents.match_processes``), ``2 · n_envs``
+    robots (``4 · n_envs`` with ``opponent="self"``)."""
     if not isinstance(n_envs, int) or n_envs < 1:
         raise ValueError(f"n_envs must be a positive integer (got {n_envs!r})")
 
@@ -394,9 +395,14 @@ def make_team_vec_env(n_envs: int, opponent: OpponentSpec = "baseline", seed: in
         _one_thread()
         return TeamEnv(opponent=opponent, **env_kwargs)
 
-    fns = [make] * n_envs
-    venv: VecEnv = (SubprocVecEnv(fns, start_method=start_method) if subprocess
-                    else DummyVecEnv(fns))
+    if subprocess and processes not in (None, n_envs):
+        from agents.match_processes import MatchProcesses
+
+        venv: VecEnv = MatchProcesses(make, n_envs, processes, start_method=start_method)
+    else:
+        fns = [make] * n_envs
+        venv = (SubprocVecEnv(fns, start_method=start_method) if subprocess
+                else DummyVecEnv(fns))
     venv.seed(seed)
     return SharedPolicyVecEnv(venv)
 

@@ -9,9 +9,11 @@ rollout and send back what the rollout buffer needs, once:
 
 * :func:`collect_in_workers` replaces ``model.collect_rollouts`` (:func:`use_rollout_workers`
   installs it): the policy goes to every match process at the start of a rollout, each plays
-  ``n_steps`` decisions on its own, and the learner fills its ``RolloutBuffer`` from what they
-  return, robot by robot as SB3 would (the same observations, unclipped actions, rewards
-  with the time-limit bootstrap, episode starts, values and log-probabilities);
+  ``n_steps`` decisions on its own (a process with several matches,
+  ``agents.match_processes``, one forward pass for all their robots a step), and the learner
+  fills its ``RolloutBuffer`` from what they return, robot by robot as SB3 would (the same
+  observations, unclipped actions, rewards with the time-limit bootstrap, episode starts,
+  values and log-probabilities);
 * the callbacks then see every step as they would in SB3's loop (``on_step`` with that step's
   ``infos`` and ``dones``, the step count advancing), only after the rollout instead of
   during it, so a callback that stops training ends it at the same step;
@@ -69,15 +71,25 @@ def _policy_message(model: Any) -> tuple[bytes, bytes]:
     return spec, weights.getvalue()
 
 
-def _run_everywhere(venv: Any, function: Any, per_env_args: list[tuple]) -> list[Any]:
-    """``env.run(function, *args_k)`` in every match ``k`` at once: in the match processes
-    of a ``SubprocVecEnv`` (all sent, then all received), or in turn for a ``DummyVecEnv``."""
+def _run_everywhere(venv: Any, per_env_args: list[tuple], starts: np.ndarray) -> list[dict]:
+    """:func:`play_segments` wherever the matches are, all at once; one result per match, in
+    match order. ``per_env_args``: (spec, weights, steps, gamma, seed) for match ``k`` (a
+    process running several matches takes its first one's seed); ``starts``: per match,
+    whether each robot's next decision begins an episode."""
+    from agents.match_processes import MatchProcesses
+
+    if isinstance(venv, MatchProcesses):
+        k = venv.per_process
+        parts = venv.run(play_segments, [
+            (*per_env_args[p * k], [starts[i].tolist() for i in range(p * k, (p + 1) * k)])
+            for p in range(len(venv.remotes))])
+        return [result for part in parts for result in part]
     remotes = getattr(venv, "remotes", None)
-    if remotes is None:
-        return [env.run(function, *args) for env, args in zip(venv.envs, per_env_args,
-                                                               strict=True)]
-    for remote, args in zip(remotes, per_env_args, strict=True):
-        remote.send(("env_method", ("run", (function, *args), {})))
+    if remotes is None:  # a DummyVecEnv: in turn, here
+        return [env.run(play_segment, *args, starts[k].tolist())
+                for k, (env, args) in enumerate(zip(venv.envs, per_env_args, strict=True))]
+    for k, (remote, args) in enumerate(zip(remotes, per_env_args, strict=True)):
+        remote.send(("env_method", ("run", (play_segment, *args, starts[k].tolist()), {})))
     return [remote.recv() for remote in remotes]
 
 
@@ -97,9 +109,9 @@ def collect_in_workers(self: Any, env: Any, callback: Any, rollout_buffer: Any,
     spec, weights = _policy_message(self)
     starts = np.asarray(self._last_episode_starts, bool).reshape(
         shared.venv.num_envs, shared.robots_per_env)
-    parts = _run_everywhere(shared.venv, play_segment, [
-        (spec, weights, n_rollout_steps, float(self.gamma), seed + k, starts[k].tolist())
-        for k in range(shared.venv.num_envs)])
+    parts = _run_everywhere(shared.venv, [
+        (spec, weights, n_rollout_steps, float(self.gamma), seed + k)
+        for k in range(shared.venv.num_envs)], starts)
 
     def joined(key: str) -> np.ndarray:  # (steps, robots): match k's robots at k·per...
         return np.concatenate([part[key] for part in parts], axis=1)
@@ -130,68 +142,95 @@ def collect_in_workers(self: Any, env: Any, callback: Any, rollout_buffer: Any,
 
 def play_segment(env: Any, spec: bytes, weights: bytes, steps: int, gamma: float, seed: int,
                  starts: list[bool]) -> dict:
-    """In a match process: play ``steps`` decisions of the policy (built from ``spec``, with
-    ``weights``) on the TeamEnv ``env`` from where it stands, actions drawn from a generator
-    seeded with ``seed``; return, per step and robot, what SB3's loop would have put into
-    the rollout buffer and given the callbacks (``starts``: whether each robot's next
-    decision begins an episode)."""
+    """:func:`play_segments` for one match."""
+    return play_segments([env], spec, weights, steps, gamma, seed, [starts])[0]
+
+
+def _policy(spec: bytes, weights: bytes) -> Any:
+    """The policy a match process plays: built once per process (again if ``spec``
+    changes), ``weights`` loaded anew each rollout."""
     import pickle
 
     import torch
 
-    if _STATE.get("spec") != spec:  # built once per process (and again if it changes)
+    if _STATE.get("spec") != spec:
         policy_class, observation_space, action_space, lr_schedule, kwargs = pickle.loads(spec)
         _STATE["policy"] = policy_class(observation_space, action_space, lr_schedule, **kwargs)
         _STATE["spec"] = spec
     policy = _STATE["policy"]
     policy.load_state_dict(torch.load(io.BytesIO(weights), weights_only=True))
     policy.set_training_mode(False)
+    return policy
+
+
+def play_segments(envs: list, spec: bytes, weights: bytes, steps: int, gamma: float,
+                  seed: int, starts: list[list[bool]]) -> list[dict]:
+    """In a match process: play ``steps`` decisions of the policy (built from ``spec``, with
+    ``weights``) on the TeamEnvs ``envs`` from where they stand, one forward pass for all of
+    their robots a step, the actions drawn from the process's torch generator seeded with
+    ``seed``; return, per match, per step and robot, what SB3's loop would have put into the
+    rollout buffer and given the callbacks (``starts``: per match, whether each robot's next
+    decision begins an episode)."""
+    import torch
+
+    policy = _policy(spec, weights)
     torch.manual_seed(seed)  # the match process's own generator: nothing else draws from it
-    low, high = env.action_space.low, env.action_space.high
-    robots = env.observation_space.shape[0]
-    stats = _STATE.setdefault(("episode", id(env)), {  # each match's own (a DummyVecEnv
-        "r": np.zeros(robots), "l": 0, "t0": time.perf_counter()})  # has several in one)
-    if all(starts):  # a fresh episode (after a reset the learner asked for, too)
-        stats.update(r=np.zeros(robots), l=0)
-    obs = env.current_observation()
-    out: dict[str, Any] = {k: [] for k in ("obs", "actions", "rewards", "starts", "values",
-                                           "log_probs", "dones", "infos")}
-    episode_start = np.asarray(starts, dtype=np.float32)
+    low, high = envs[0].action_space.low, envs[0].action_space.high
+    robots = envs[0].observation_space.shape[0]
+    stats = [_STATE.setdefault(("episode", id(env)), {  # each match's own (a process may
+        "r": np.zeros(robots), "l": 0, "t0": time.perf_counter()}) for env in envs]  # have several)
+    for stat, start in zip(stats, starts, strict=True):
+        if all(start):  # a fresh episode (after a reset the learner asked for, too)
+            stat.update(r=np.zeros(robots), l=0)
+    obs = [env.current_observation() for env in envs]
+    out: list[dict[str, Any]] = [{k: [] for k in ("obs", "actions", "rewards", "starts",
+                                                  "values", "log_probs", "dones", "infos")}
+                                 for _ in envs]
+    episode_start = [np.asarray(start, dtype=np.float32) for start in starts]
     for _ in range(steps):
         with torch.no_grad():
-            actions, values, log_probs = policy(torch.as_tensor(obs))
+            actions, values, log_probs = policy(torch.as_tensor(np.concatenate(obs)))
         actions = actions.numpy()
-        new_obs, _, terminated, truncated, info = env.step(np.clip(actions, low, high))
-        rewards = np.asarray(info["agent_rewards"][:robots], np.float32)
-        done = terminated or truncated
-        stats["r"] += rewards
-        stats["l"] += 1
-        infos = _robot_infos(info, robots, truncated and not terminated)
-        if done:
-            elapsed = round(time.perf_counter() - stats["t0"], 6)
-            for r, robot_info in enumerate(infos):
-                robot_info["terminal_observation"] = new_obs[r]
-                robot_info["episode"] = {"r": round(float(stats["r"][r]), 6),
-                                         "l": stats["l"], "t": elapsed}
-            if truncated and not terminated:  # bootstrap the cut-off return (SB3 #633)
-                with torch.no_grad():
-                    rewards = rewards + gamma * policy.predict_values(
-                        torch.as_tensor(new_obs)).numpy().reshape(-1).astype(np.float32)
-            stats["r"][:], stats["l"] = 0.0, 0
-            new_obs, _ = env.reset()
-        out["obs"].append(obs)
-        out["actions"].append(actions)
-        out["rewards"].append(rewards)
-        out["starts"].append(episode_start)
-        out["values"].append(values.numpy().reshape(-1))
-        out["log_probs"].append(log_probs.numpy().reshape(-1))
-        out["dones"].append(np.full(robots, done))
-        out["infos"].append(infos)
-        obs = new_obs
-        episode_start = np.full(robots, float(done), np.float32)
-    result = {k: np.stack(v) for k, v in out.items() if k != "infos"}
-    result["infos"], result["last_obs"] = out["infos"], np.asarray(obs, np.float32)
-    return result
+        values, log_probs = values.numpy().reshape(-1), log_probs.numpy().reshape(-1)
+        for k, env in enumerate(envs):
+            rows = slice(k * robots, (k + 1) * robots)
+            new_obs, _, terminated, truncated, info = env.step(
+                np.clip(actions[rows], low, high))
+            rewards = np.asarray(info["agent_rewards"][:robots], np.float32)
+            done = terminated or truncated
+            stat = stats[k]
+            stat["r"] += rewards
+            stat["l"] += 1
+            infos = _robot_infos(info, robots, truncated and not terminated)
+            if done:
+                elapsed = round(time.perf_counter() - stat["t0"], 6)
+                for r, robot_info in enumerate(infos):
+                    robot_info["terminal_observation"] = new_obs[r]
+                    robot_info["episode"] = {"r": round(float(stat["r"][r]), 6),
+                                             "l": stat["l"], "t": elapsed}
+                if truncated and not terminated:  # bootstrap the cut-off return (SB3 #633)
+                    with torch.no_grad():
+                        rewards = rewards + gamma * policy.predict_values(
+                            torch.as_tensor(new_obs)).numpy().reshape(-1).astype(np.float32)
+                stat["r"][:], stat["l"] = 0.0, 0
+                new_obs, _ = env.reset()
+            mine = out[k]
+            mine["obs"].append(obs[k])
+            mine["actions"].append(actions[rows])
+            mine["rewards"].append(rewards)
+            mine["starts"].append(episode_start[k])
+            mine["values"].append(values[rows])
+            mine["log_probs"].append(log_probs[rows])
+            mine["dones"].append(np.full(robots, done))
+            mine["infos"].append(infos)
+            obs[k] = new_obs
+            episode_start[k] = np.full(robots, float(done), np.float32)
+    results = []
+    for k, mine in enumerate(out):
+        result = {key: np.stack(v) for key, v in mine.items() if key != "infos"}
+        result["infos"], result["last_obs"] = mine["infos"], np.asarray(obs[k], np.float32)
+        results.append(result)
+    return results
 
 
 def _robot_infos(info: dict, robots: int, cut_off: bool) -> list[dict]:
@@ -206,4 +245,4 @@ def _robot_infos(info: dict, robots: int, cut_off: bool) -> list[dict]:
     return infos
 
 
-__all__ = ["use_rollout_workers", "collect_in_workers", "play_segment"]
+__all__ = ["use_rollout_workers", "collect_in_workers", "play_segment", "play_segments"]

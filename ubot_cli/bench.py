@@ -20,7 +20,8 @@ random actions); PPO as training runs it (4 match processes, the residual on the
 baseline, n_steps 512, batch 1024, 5 epochs) against the baseline and in
 self-play, robot-decisions per second while collecting and overall (updates
 included); PPO as the pure recipe trains (``pure_ppo.toml``), its rollouts collected by
-SB3's loop and in the match processes (``rollout_workers``), with the ratio; env
+SB3's loop and in the match processes (``rollout_workers``; one match a process, and two),
+with the ratios; env
 ``reset`` time; and a pyinstrument profile of the env step with baseline actions
 (``--profile``, an HTML file, the top of it printed).
 Goals (issue 8): the full stack ≥ 100× real time on one core; PPO ≥ 3000
@@ -79,6 +80,11 @@ def profile_env(seconds: float, path: Path) -> str:
     cli.write_atomically(path, profiler.output_html())
     return profiler.output_text(unicode=False, color=False)
 
+
+# the pure recipe's PPO rows: (name, rollout_workers, match processes; 0: one a match)
+RECIPE_ROWS = (("SB3's loop, 4 processes", False, 0),
+               ("rollout_workers, 4 processes", True, 0),
+               ("rollout_workers, 2 matches a process", True, 2))
 
 def main(argv: list[str] | None = None) -> dict:
     parser = cli.ArgumentParser(description=__doc__.splitlines()[0])
@@ -142,15 +148,16 @@ def main(argv: list[str] | None = None) -> dict:
     for name, rates in ppo_runs.items():
         print(f"  {name:<12} collecting {rates['collecting']:6.0f}   overall (with updates) "
               f"{rates['overall']:6.0f}")
-    recipe = {name: bench_recipe_ppo("pure_ppo", args.ppo_rollouts, workers)
-              for name, workers in (("SB3's loop", False), ("rollout_workers", True))}
-    print("PPO as the pure recipe trains (pure_ppo.toml: ego features, 2×256 ReLU, 4 match "
-          "processes, vs baseline), robot-decisions/s:")
+    recipe = {name: bench_recipe_ppo("pure_ppo", args.ppo_rollouts, workers, processes)
+              for name, workers, processes in RECIPE_ROWS}
+    print("PPO as the pure recipe trains (pure_ppo.toml: ego features, 2×256 ReLU, 4 matches "
+          "vs baseline), robot-decisions/s:")
     for name, rates in recipe.items():
-        print(f"  {name:<16} collecting {rates['collecting']:6.0f}   overall (with updates) "
+        print(f"  {name:<38} collecting {rates['collecting']:6.0f}   overall (with updates) "
               f"{rates['overall']:6.0f}")
-    faster = recipe["rollout_workers"]["overall"] / recipe["SB3's loop"]["overall"]
-    print(f"  rollouts in the match processes: {faster:.2f}× overall")
+    base = recipe[RECIPE_ROWS[0][0]]["overall"]
+    print("  overall, × SB3's loop: " + ", ".join(
+        f"{name} {rates['overall'] / base:.2f}×" for name, rates in list(recipe.items())[1:]))
     reset_s = bench_reset(5)
     print(f"env reset: {reset_s * 1e3:.1f} ms")
     extra = {"vec_env_steps_per_s_1": one, "vec_env_steps_per_s_2": two,
@@ -161,11 +168,12 @@ def main(argv: list[str] | None = None) -> dict:
     report_goal("full 2v2 stack (env.step, baseline actions)",
                 rows["2v2 env, baseline actions"]["real_time_factor"], GOAL_STACK_RTF)
     best = max([*ppo_runs.values(), *recipe.values()], key=lambda rates: rates["overall"])
+    fastest = max(recipe, key=lambda name: recipe[name]["overall"])
     print(f"goal: PPO ≥ {GOAL_PPO_DECISIONS:.0f} robot-decisions/s over both cores — "
           f"{'met' if best['overall'] >= GOAL_PPO_DECISIONS else 'NOT met'} "
           f"(best overall {best['overall']:.0f}; against the baseline "
           f"{ppo_runs['vs baseline']['overall']:.0f}, the pure recipe "
-          f"{recipe['rollout_workers']['overall']:.0f} with rollout_workers)")
+          f"{recipe[fastest]['overall']:.0f} with {fastest})")
     if not args.no_profile:
         text = profile_env(min(args.seconds, 10.0), args.profile)
         lines = text.splitlines()

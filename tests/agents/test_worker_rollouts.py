@@ -31,16 +31,16 @@ class Seen(BaseCallback):
         return True
 
 
-def _model(config: TrainConfig, subprocess: bool):
+def _model(config: TrainConfig, subprocess: bool, processes: int | None = None):
     venv = make_team_vec_env(config.n_envs, "still", seed=4, subprocess=subprocess,
-                             **config.env_kwargs())
+                             processes=processes, **config.env_kwargs())
     return use_rollout_workers(build_model(config, venv, None)), venv
 
 
-@pytest.mark.parametrize("subprocess", [False, True])
-def test_the_buffer_holds_what_the_policy_did_robot_by_robot(subprocess) -> None:
+@pytest.mark.parametrize("subprocess, processes", [(False, None), (True, None), (True, 1)])
+def test_the_buffer_holds_what_the_policy_did_robot_by_robot(subprocess, processes) -> None:
     config = TrainConfig(total_steps=128, opponent="still", **TINY)
-    model, venv = _model(config, subprocess)
+    model, venv = _model(config, subprocess, processes)
     seen = Seen()
     model.learn(128, callback=seen)  # one rollout: 32 steps × 4 robots, then an update
     buffer = model.rollout_buffer
@@ -57,9 +57,11 @@ def test_the_buffer_holds_what_the_policy_did_robot_by_robot(subprocess) -> None
     assert buffer.observations.shape == (128, buffer.obs_shape[0])  # flattened robot by robot
 
 
-def test_values_and_log_probabilities_are_the_collecting_policys() -> None:
+@pytest.mark.parametrize("subprocess, processes", [(False, None), (True, 1)])
+def test_values_and_log_probabilities_are_the_collecting_policys(subprocess, processes) -> None:
+    # (True, 1): both matches in one process, one forward pass for their four robots
     config = TrainConfig(total_steps=128, opponent="still", **{**TINY, "n_epochs": 1})
-    model, venv = _model(config, subprocess=False)
+    model, venv = _model(config, subprocess, processes)
     before = {k: v.clone() for k, v in model.policy.state_dict().items()}
     model._setup_learn(128, None)
     from stable_baselines3.common.callbacks import CallbackList
@@ -86,7 +88,7 @@ def test_values_and_log_probabilities_are_the_collecting_policys() -> None:
 
 def test_a_run_in_the_workers_trains_saves_and_resumes(tmp_path) -> None:
     config = TrainConfig(total_steps=256, opponent="still", rollout_workers=True, seed=5,
-                         **{**TINY, "checkpoint_every": 128})
+                         match_processes=1, **{**TINY, "checkpoint_every": 128})
     out = tmp_path / "run"
     summary = train(config, out, progress_bar=False)
     assert summary["steps"] == 256

@@ -22,7 +22,7 @@ def test_bench_prints_every_row_and_writes_json_and_a_profile(tmp_path, capsys) 
         assert row["us_per_tick"] > 0 and row["ratio_to_bare"] >= 0.5
     assert rows["2v2 env, baseline actions"]["teams_us_per_tick"] > 0
     assert out["vec_env_steps_per_s_2"] > 0 and out["reset_ms"] > 0
-    assert list(out["ppo_pure_recipe"]) == ["SB3's loop", "rollout_workers"]
+    assert list(out["ppo_pure_recipe"]) == [row[0] for row in bench.RECIPE_ROWS]
     for rates in [*out["ppo_both_cores"].values(), *out["ppo_pure_recipe"].values()]:
         assert rates["collecting"] >= rates["overall"] > 0
     saved = json.loads((tmp_path / "b.json").read_text())
@@ -30,4 +30,4 @@ def test_bench_prints_every_row_and_writes_json_and_a_profile(tmp_path, capsys) 
     assert (tmp_path / "p.html").stat().st_size > 1000
     printed = capsys.readouterr().out
     assert "UbotSoccer2v2.step" in printed and "goal: full 2v2 stack" in printed
-    assert "rollouts in the match processes:" in printed
+    assert "overall, × SB3's loop: rollout_workers, 4 processes" in printed
