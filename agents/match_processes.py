@@ -107,7 +107,7 @@ class MatchProcesses(VecEnv):
             process.start()
             self.processes.append(process)
             child.close()
-        self.closed = False
+        self.closed = self.waiting = False
         self.remotes[0].send(("spaces", None))
         observation_space, action_space = _answer(self.remotes[0])
         super().__init__(n_envs, observation_space, action_space)
@@ -125,9 +125,11 @@ class MatchProcesses(VecEnv):
     def step_async(self, actions: np.ndarray) -> None:
         for remote, chunk in zip(self.remotes, self._by_process(actions), strict=True):
             remote.send(("step", chunk))
+        self.waiting = True
 
     def step_wait(self):
         results = [r for remote in self.remotes for r in _answer(remote)]
+        self.waiting = False
         obs, rewards, dones, infos, self.reset_infos = zip(*results, strict=True)
         return (np.stack(obs), np.stack(rewards), np.stack(dones), list(infos))
 
@@ -143,15 +145,20 @@ class MatchProcesses(VecEnv):
     def run(self, function: Callable[..., Any], per_process_args: Sequence[tuple]) -> list:
         """``function(envs, *args_p)`` in every process ``p`` at once, ``envs`` its matches
         in order; the results, one per process."""
-        return self._everywhere("run", [(function, args) for args in per_process_args])
+        self.waiting = True  # until every process has answered (close() takes the rest)
+        results = self._everywhere("run", [(function, args) for args in per_process_args])
+        self.waiting = False
+        return results
 
     def close(self) -> None:
         if self.closed:
             return
         for remote in self.remotes:
             try:
+                if self.waiting:  # what a process still owes (stopped mid-step or mid-run)
+                    remote.recv()
                 remote.send(("close", None))
-            except (BrokenPipeError, OSError):
+            except (EOFError, OSError):  # a process already gone (Ctrl-C reaches it too)
                 pass
         for process in self.processes:
             process.join(timeout=10)

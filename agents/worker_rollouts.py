@@ -88,9 +88,15 @@ def _run_everywhere(venv: Any, per_env_args: list[tuple], starts: np.ndarray) ->
     if remotes is None:  # a DummyVecEnv: in turn, here
         return [env.run(play_segment, *args, starts[k].tolist())
                 for k, (env, args) in enumerate(zip(venv.envs, per_env_args, strict=True))]
+    # SubprocVecEnv.close() first takes what a process still owes while `waiting`: a stop
+    # (Ctrl-C, SIGTERM) in the middle of a rollout then closes instead of waiting forever
+    # on a process that is blocked sending its rollout
+    venv.waiting = True
     for k, (remote, args) in enumerate(zip(remotes, per_env_args, strict=True)):
         remote.send(("env_method", ("run", (play_segment, *args, starts[k].tolist()), {})))
-    return [remote.recv() for remote in remotes]
+    results = [remote.recv() for remote in remotes]
+    venv.waiting = False
+    return results
 
 
 def collect_in_workers(self: Any, env: Any, callback: Any, rollout_buffer: Any,

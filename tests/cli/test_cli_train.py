@@ -128,20 +128,36 @@ def _wait_for(condition, what: str, timeout: float = 90.0) -> None:
         time.sleep(0.1)
 
 
+# how the rollouts are collected: SB3's loop; in the match processes (a stop then comes in
+# the middle of a rollout the learner waits for); two matches in one process
+COLLECTORS = {"sb3": [], "workers": ["--set", "rollout_workers=true"],
+              "grouped": ["--set", "rollout_workers=true", "--set", "match_processes=1",
+                          "--n-envs", "2"]}
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("stop, collector", [
+    (signal.SIGINT, "sb3"), (signal.SIGTERM, "sb3"), (signal.SIGTERM, "workers"),
+    (signal.SIGINT, "workers"), (signal.SIGTERM, "grouped")],
+    ids=["SIGINT", "SIGTERM", "SIGTERM-workers", "SIGINT-workers", "SIGTERM-grouped"])
 def test_a_stopped_run_saves_a_checkpoint_and_resumes_with_its_own_config(
-        tool, tmp_path, stop) -> None:
+        tool, tmp_path, stop, collector) -> None:
     environment = {**os.environ, "PYTHONPATH": str(ROOT), "SDL_VIDEODRIVER": "dummy"}
     proc = subprocess.Popen([sys.executable, "-m", TOOL, "--out", "run",
-                             "--total-steps", "1000000", *TINY],
+                             "--total-steps", "1000000", *TINY, *COLLECTORS[collector]],
                             cwd=tmp_path, env=environment, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True,
             preexec_fn=ctrl_c_reaches_it)
     try:
-        # learn() has started once its TensorBoard folder exists; then let it step a while
-        _wait_for(lambda: any((tmp_path / "run" / "tb").glob("run_*/events*")), "stepping")
-        time.sleep(2.0)
+        # learn() has started once its TensorBoard folder exists, and finished a rollout
+        # once SB3 has logged to it (rollouts in the match processes count their steps when
+        # the whole rollout is in); then let it go on a while
+        def logged() -> bool:
+            return any(f.stat().st_size > 200
+                       for f in (tmp_path / "run" / "tb").glob("run_*/events*"))
+
+        _wait_for(logged, "rollout")
+        time.sleep(1.0)
         proc.send_signal(stop)
         _, err = proc.communicate(timeout=60)
     finally:
@@ -168,7 +184,9 @@ def test_a_stopped_run_saves_a_checkpoint_and_resumes_with_its_own_config(
     config = json.loads((tmp_path / "run" / "config.json").read_text())
     assert (config["total_steps"], config["n_steps"], config["match_s"], config["net_arch"],
             config["opponent"], config["n_envs"], config["eval_every"],
-            config["checkpoint_every"]) == (more, 64, 2.0, [8], "still", 1, 0, 0)
+            config["checkpoint_every"]) == (more, 64, 2.0, [8], "still",
+                                            2 if collector == "grouped" else 1, 0, 0)
+    assert config["rollout_workers"] is (collector != "sb3")
     run = json.loads((tmp_path / "run" / "run.json").read_text())
     assert run["resumes"] == [{"at": run["resumes"][0]["at"], "step": step,
                                "from": f"run/checkpoints/model_{step}_steps.zip",
