@@ -63,10 +63,16 @@ class _Failure:
 
 
 def _answer(remote: Any) -> Any:
-    reply = remote.recv()
-    if isinstance(reply, _Failure):
-        raise RuntimeError(f"a match process failed:\n{reply.text}")
-    return reply
+    return _checked([remote.recv()])[0]
+
+
+def _checked(replies: list[Any]) -> list[Any]:
+    """``replies``, or the first failure among them raised (after all were received, so
+    every pipe is clear for the next command, or for close)."""
+    for reply in replies:
+        if isinstance(reply, _Failure):
+            raise RuntimeError(f"a match process failed:\n{reply.text}")
+    return replies
 
 
 def _step(env: gymnasium.Env, action: Any) -> tuple:
@@ -120,7 +126,7 @@ class MatchProcesses(VecEnv):
     def _everywhere(self, command: str, per_process: Sequence[Any]) -> list[Any]:
         for remote, data in zip(self.remotes, per_process, strict=True):
             remote.send((command, data))
-        return [_answer(remote) for remote in self.remotes]
+        return _checked([remote.recv() for remote in self.remotes])
 
     def step_async(self, actions: np.ndarray) -> None:
         for remote, chunk in zip(self.remotes, self._by_process(actions), strict=True):
@@ -128,8 +134,9 @@ class MatchProcesses(VecEnv):
         self.waiting = True
 
     def step_wait(self):
-        results = [r for remote in self.remotes for r in _answer(remote)]
+        replies = [remote.recv() for remote in self.remotes]
         self.waiting = False
+        results = [r for reply in _checked(replies) for r in reply]
         obs, rewards, dones, infos, self.reset_infos = zip(*results, strict=True)
         return (np.stack(obs), np.stack(rewards), np.stack(dones), list(infos))
 
@@ -146,9 +153,11 @@ class MatchProcesses(VecEnv):
         """``function(envs, *args_p)`` in every process ``p`` at once, ``envs`` its matches
         in order; the results, one per process."""
         self.waiting = True  # until every process has answered (close() takes the rest)
-        results = self._everywhere("run", [(function, args) for args in per_process_args])
+        for remote, args in zip(self.remotes, per_process_args, strict=True):
+            remote.send(("run", (function, args)))
+        replies = [remote.recv() for remote in self.remotes]
         self.waiting = False
-        return results
+        return _checked(replies)
 
     def close(self) -> None:
         if self.closed:
@@ -178,7 +187,8 @@ class MatchProcesses(VecEnv):
         targets = self._targets(indices)
         for p, local in targets.items():
             self.remotes[p].send((command, make_data(local)))
-        by_process = {p: _answer(self.remotes[p]) for p in targets}
+        by_process = dict(zip(targets, _checked([self.remotes[p].recv() for p in targets]),
+                              strict=True))
         order = range(self.num_envs) if indices is None else (
             [indices] if isinstance(indices, int) else list(indices))
         cursor = {p: 0 for p in targets}

@@ -58,5 +58,6 @@ def test_a_failure_in_a_match_process_is_raised_with_its_traceback() -> None:
         failed = r"(?s)a match process failed:.*must have shape \(2, 6\)"
         with pytest.raises(RuntimeError, match=failed):
             venv.venv.step(np.zeros((2, 3, 6), np.float32))  # three rows for two robots
+        assert venv.venv.get_attr("team", indices=[0, 1])  # every pipe clear: it goes on
     finally:
         venv.close()
