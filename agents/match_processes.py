@@ -114,6 +114,7 @@ class MatchProcesses(VecEnv):
             self.processes.append(process)
             child.close()
         self.closed = self.waiting = False
+        self._owing: list[int] = []
         self.remotes[0].send(("spaces", None))
         observation_space, action_space = _answer(self.remotes[0])
         super().__init__(n_envs, observation_space, action_space)
@@ -123,20 +124,41 @@ class MatchProcesses(VecEnv):
         k = self.per_process
         return [list(values[p * k:(p + 1) * k]) for p in range(len(self.remotes))]
 
-    def _everywhere(self, command: str, per_process: Sequence[Any]) -> list[Any]:
-        for remote, data in zip(self.remotes, per_process, strict=True):
-            remote.send((command, data))
-        return _checked([remote.recv() for remote in self.remotes])
-
-    def step_async(self, actions: np.ndarray) -> None:
-        for remote, chunk in zip(self.remotes, self._by_process(actions), strict=True):
-            remote.send(("step", chunk))
+    def _send(self, command: str, per_process: dict[int, Any]) -> None:
+        for p, data in per_process.items():
+            self.remotes[p].send((command, data))
+        self._owing = list(per_process)  # whose replies are still to come (close takes them)
         self.waiting = True
 
-    def step_wait(self):
-        replies = [remote.recv() for remote in self.remotes]
+    def _receive(self) -> list[Any]:
+        replies = []
+        try:
+            while self._owing:
+                replies.append(self.remotes[self._owing[0]].recv())
+                self._owing.pop(0)
+        except BaseException:  # a stop (Ctrl-C, SIGTERM) mid-reply: a pipe may be half read
+            self.terminate()
+            raise
         self.waiting = False
-        results = [r for reply in _checked(replies) for r in reply]
+        return _checked(replies)
+
+    def terminate(self) -> None:
+        """End the match processes now (what is in them is lost); the env is closed."""
+        for process in self.processes:
+            process.terminate()
+        for process in self.processes:
+            process.join(timeout=10)
+        self._owing, self.waiting, self.closed = [], False, True
+
+    def _everywhere(self, command: str, per_process: Sequence[Any]) -> list[Any]:
+        self._send(command, dict(enumerate(per_process)))
+        return self._receive()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._send("step", dict(enumerate(self._by_process(actions))))
+
+    def step_wait(self):
+        results = [r for reply in self._receive() for r in reply]
         obs, rewards, dones, infos, self.reset_infos = zip(*results, strict=True)
         return (np.stack(obs), np.stack(rewards), np.stack(dones), list(infos))
 
@@ -152,22 +174,21 @@ class MatchProcesses(VecEnv):
     def run(self, function: Callable[..., Any], per_process_args: Sequence[tuple]) -> list:
         """``function(envs, *args_p)`` in every process ``p`` at once, ``envs`` its matches
         in order; the results, one per process."""
-        self.waiting = True  # until every process has answered (close() takes the rest)
-        for remote, args in zip(self.remotes, per_process_args, strict=True):
-            remote.send(("run", (function, args)))
-        replies = [remote.recv() for remote in self.remotes]
-        self.waiting = False
-        return _checked(replies)
+        return self._everywhere("run", [(function, args) for args in per_process_args])
 
     def close(self) -> None:
         if self.closed:
             return
+        for p in self._owing:  # what a process still owes (stopped mid-step or mid-run)
+            try:
+                self.remotes[p].recv()
+            except (EOFError, OSError):  # a process already gone (Ctrl-C reaches it too)
+                pass
+        self._owing = []
         for remote in self.remotes:
             try:
-                if self.waiting:  # what a process still owes (stopped mid-step or mid-run)
-                    remote.recv()
                 remote.send(("close", None))
-            except (EOFError, OSError):  # a process already gone (Ctrl-C reaches it too)
+            except OSError:
                 pass
         for process in self.processes:
             process.join(timeout=10)
@@ -185,10 +206,8 @@ class MatchProcesses(VecEnv):
 
     def _ask(self, command: str, indices: Any, make_data: Callable[[list[int]], Any]) -> list:
         targets = self._targets(indices)
-        for p, local in targets.items():
-            self.remotes[p].send((command, make_data(local)))
-        by_process = dict(zip(targets, _checked([self.remotes[p].recv() for p in targets]),
-                              strict=True))
+        self._send(command, {p: make_data(local) for p, local in targets.items()})
+        by_process = dict(zip(targets, self._receive(), strict=True))
         order = range(self.num_envs) if indices is None else (
             [indices] if isinstance(indices, int) else list(indices))
         cursor = {p: 0 for p in targets}

@@ -88,14 +88,20 @@ def _run_everywhere(venv: Any, per_env_args: list[tuple], starts: np.ndarray) ->
     if remotes is None:  # a DummyVecEnv: in turn, here
         return [env.run(play_segment, *args, starts[k].tolist())
                 for k, (env, args) in enumerate(zip(venv.envs, per_env_args, strict=True))]
-    # SubprocVecEnv.close() first takes what a process still owes while `waiting`: a stop
-    # (Ctrl-C, SIGTERM) in the middle of a rollout then closes instead of waiting forever
-    # on a process that is blocked sending its rollout
-    venv.waiting = True
     for k, (remote, args) in enumerate(zip(remotes, per_env_args, strict=True)):
         remote.send(("env_method", ("run", (play_segment, *args, starts[k].tolist()), {})))
-    results = [remote.recv() for remote in remotes]
-    venv.waiting = False
+    try:
+        results = [remote.recv() for remote in remotes]
+    except BaseException:
+        # A stop (Ctrl-C, SIGTERM) mid-rollout: a pipe may be half read and a process
+        # blocked sending its rollout, so end the match processes (the learner's model is
+        # whole: the checkpoint is saved from it) and mark the env closed
+        for process in venv.processes:
+            process.terminate()
+        for process in venv.processes:
+            process.join(timeout=10)
+        venv.closed = True
+        raise
     return results
 
 
