@@ -301,11 +301,7 @@ class SharedPolicyVecEnv(VecEnv):
         for k, info in enumerate(infos):
             for r in range(per_env):
                 rewards[k * per_env + r] = info["agent_rewards"][r]
-                team = info["row_teams"][r] if "row_teams" in info else info["team"]
-                score = info["score"] if team == info["team"] else info["score"][::-1]
-                mine = {"team": team, "score": tuple(score),
-                        "reward_terms": info["reward_terms"][r],
-                        "match_time_s": info["match_time_s"], "robot": r}
+                mine = robot_info(info, r)
                 for key in ("TimeLimit.truncated", "episode"):
                     if key in info:
                         mine[key] = info[key]
@@ -380,6 +376,15 @@ class SharedPolicyVecEnv(VecEnv):
                                  f"(indices {k * per}..{k * per + per - 1}) share one reset "
                                  f"and need the same options")
         self.venv.set_options(per_env)
+
+
+def robot_info(info: dict, r: int) -> dict:
+    """Row ``r``'s own info from a TeamEnv step's ``info``: its team, that team's score (for,
+    against), its reward terms, the match time and its row."""
+    team = info["row_teams"][r] if "row_teams" in info else info["team"]
+    score = info["score"] if team == info["team"] else info["score"][::-1]
+    return {"team": team, "score": tuple(score), "reward_terms": info["reward_terms"][r],
+            "match_time_s": info["match_time_s"], "robot": r}
 
 
 def make_team_vec_env(n_envs: int, opponent: OpponentSpec = "baseline", seed: int = 0,

@@ -247,14 +247,9 @@ def play_segments(envs: list, spec: bytes, weights: bytes, steps: int, gamma: fl
 
 def _robot_infos(info: dict, robots: int, cut_off: bool) -> list[dict]:
     """One info per robot, as ``SharedPolicyVecEnv.step_wait`` gives them."""
-    infos = []
-    for r in range(robots):
-        team = info["row_teams"][r]
-        score = info["score"] if team == info["team"] else info["score"][::-1]
-        infos.append({"team": team, "score": tuple(score), "reward_terms": info["reward_terms"][r],
-                      "match_time_s": info["match_time_s"], "robot": r,
-                      "TimeLimit.truncated": cut_off})
-    return infos
+    from agents.training_env import robot_info
+
+    return [{**robot_info(info, r), "TimeLimit.truncated": cut_off} for r in range(robots)]
 
 
 __all__ = ["use_rollout_workers", "collect_in_workers", "play_segment", "play_segments"]
