@@ -69,31 +69,41 @@ def bench_ppo(decisions: int) -> float:
     return decisions / wall
 
 
+def rollout_clock(warmup: int):
+    """An SB3 callback that adds up the time spent collecting (``collecting``, s) after the
+    first ``warmup`` rollouts, and notes when the first rollout after them began
+    (``measured_from``, ``time.perf_counter``)."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class RolloutClock(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.collecting, self.began, self.count, self.measured_from = 0.0, 0.0, 0, 0.0
+
+        def _on_rollout_start(self) -> None:
+            self.began = time.perf_counter()
+            if self.count == warmup:
+                self.measured_from = self.began
+
+        def _on_rollout_end(self) -> None:
+            self.count += 1
+            if self.count > warmup:
+                self.collecting += time.perf_counter() - self.began
+
+        def _on_step(self) -> bool:
+            return True
+
+    return RolloutClock()
+
+
 def bench_ppo_both_cores(opponent: str, rollouts: int, n_envs: int = 4) -> dict:
     """PPO as ``agents.training`` runs it, over both cores (its torch threads by phase):
     robot-decisions per second while collecting (rollouts only) and overall (with the
     updates), after one warm-up rollout."""
     import torch
     from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import BaseCallback
 
     from agents.training import TrainConfig, UpdateThreads
     from agents.training_env import make_team_vec_env
-
-    class RolloutClock(BaseCallback):
-        def __init__(self) -> None:
-            super().__init__()
-            self.collecting = 0.0
-            self._began = 0.0
-
-        def _on_rollout_start(self) -> None:
-            self._began = time.perf_counter()
-
-        def _on_rollout_end(self) -> None:
-            self.collecting += time.perf_counter() - self._began
-
-        def _on_step(self) -> bool:
-            return True
 
     torch.set_num_threads(1)
     venv = make_team_vec_env(n_envs, opponent, seed=0, prior="baseline")
@@ -101,7 +111,7 @@ def bench_ppo_both_cores(opponent: str, rollouts: int, n_envs: int = 4) -> dict:
                 seed=0, policy_kwargs={"net_arch": [256, 256]})
     per_rollout = venv.num_envs * 512
     model.learn(per_rollout)  # warm up: the workers' imports, the first rollout
-    clock = RolloutClock()
+    clock = rollout_clock(warmup=0)
     start = time.perf_counter()
     threads = UpdateThreads(TrainConfig.torch_threads, TrainConfig.update_threads)
     model.learn(rollouts * per_rollout, reset_num_timesteps=False, callback=[threads, clock])
@@ -122,30 +132,12 @@ def bench_recipe_ppo(config_name: str, rollouts: int, rollout_workers: bool,
     from pathlib import Path
 
     import torch
-    from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import VecMonitor
 
     from agents.training import TrainConfig, build_model, make_callbacks
     from agents.training_env import make_team_vec_env
     from agents.worker_rollouts import use_rollout_workers
     from ubot_env.shipped import shipped_file
-
-    class RolloutClock(BaseCallback):  # the first rollout and its update are the warm-up
-        def _on_training_start(self) -> None:
-            self.collecting, self.began, self.count, self.measured_from = 0.0, 0.0, 0, 0.0
-
-        def _on_rollout_start(self) -> None:
-            self.began = time.perf_counter()
-            if self.count == 1:
-                self.measured_from = self.began
-
-        def _on_rollout_end(self) -> None:
-            self.count += 1
-            if self.count > 1:
-                self.collecting += time.perf_counter() - self.began
-
-        def _on_step(self) -> bool:
-            return True
 
     config = TrainConfig.from_file(shipped_file("agents", f"configs/{config_name}.toml"),
                                    eval_every=0, checkpoint_every=0, stages=[],
@@ -161,7 +153,7 @@ def bench_recipe_ppo(config_name: str, rollouts: int, rollout_workers: bool,
     if rollout_workers:
         use_rollout_workers(model)
     per_rollout = config.n_steps * venv.num_envs
-    clock = RolloutClock()
+    clock = rollout_clock(warmup=1)
     with tempfile.TemporaryDirectory() as out:
         callbacks = make_callbacks(config, Path(out)) + [clock]
         model.learn((rollouts + 1) * per_rollout, callback=callbacks)
