@@ -200,22 +200,22 @@ class ObservationBuilder:
 
         Rows of Python floats, not arrays: a few dozen numbers, where numpy's cost per call
         is most of the work; the arithmetic is the same, operation for operation."""
-        status = []
+        status: list[tuple[float, ...]] = []
         for pose, possession, age in statuses:
             if pose is None:
                 status.append((0.0, 0.0, 0.0, 0.0, 0.0, AGE_CAP))
             else:
                 x, y, theta = pose
                 status.append((x, y, math.cos(theta), math.sin(theta), float(possession), age))
-        vision = []
+        vision: list[tuple[float, ...]] = []
         for track in (*tracker.robots, tracker.ball):
-            pose = track.pose
-            if pose is None:
+            seen = track.pose
+            if seen is None:
                 vision.append((0.0, 0.0, 0.0, 0.0, 0.0, 0.0, AGE_CAP))
                 continue
             vx, vy = track.velocity()
-            theta = pose[2] if len(pose) > 2 else 0.0
-            vision.append((pose[0], pose[1], math.cos(theta), math.sin(theta), vx, vy,
+            theta = seen[2] if len(seen) > 2 else 0.0
+            vision.append((seen[0], seen[1], math.cos(theta), math.sin(theta), vx, vy,
                            (now_ms - track.capture_ms) / 1000.0))
         return status, vision
 
@@ -267,32 +267,52 @@ class TeamObservation:
     since_restart: float = AGE_CAP  # s since the last kick-off or ball placement
 
 
-def decode_observation(obs: np.ndarray) -> TeamObservation:
-    """Read an observation vector back into named quantities (what scripted agents use)."""
-    o = np.asarray(obs, dtype=np.float64)
-    if o.shape != (OBS_SIZE,):
-        raise ValueError(f"an observation has shape ({OBS_SIZE},), got {o.shape}")
+def _status_at(who: str) -> tuple[int, int, int, int, int, int]:
     ix = OBS_INDEX
+    return (ix[f"{who}_status_x"], ix[f"{who}_status_y"], ix[f"{who}_status_sin"],
+            ix[f"{who}_status_cos"], ix[f"{who}_status_age"], ix[f"{who}_possession"])
 
-    def status(who: str) -> ObservedRobot:
-        return ObservedRobot(o[ix[f"{who}_status_x"]], o[ix[f"{who}_status_y"]],
-                             math.atan2(o[ix[f"{who}_status_sin"]], o[ix[f"{who}_status_cos"]]),
-                             age=o[ix[f"{who}_status_age"]],
-                             possession=bool(o[ix[f"{who}_possession"]] > 0.5))
 
-    def seen(who: str) -> ObservedRobot:
-        return ObservedRobot(o[ix[f"{who}_vision_x"]], o[ix[f"{who}_vision_y"]],
-                             math.atan2(o[ix[f"{who}_vision_sin"]], o[ix[f"{who}_vision_cos"]]),
-                             o[ix[f"{who}_vision_vx"]], o[ix[f"{who}_vision_vy"]],
-                             o[ix[f"{who}_vision_age"]])
+def _vision_at(who: str) -> tuple[int, int, int, int, int, int, int]:
+    ix = OBS_INDEX
+    return (ix[f"{who}_vision_x"], ix[f"{who}_vision_y"], ix[f"{who}_vision_sin"],
+            ix[f"{who}_vision_cos"], ix[f"{who}_vision_vx"], ix[f"{who}_vision_vy"],
+            ix[f"{who}_vision_age"])
 
-    ball = ObservedRobot(o[ix["ball_x"]], o[ix["ball_y"]], 0.0, o[ix["ball_vx"]],
-                         o[ix["ball_vy"]], o[ix["ball_age"]])
+
+# Where decode_observation reads each robot's fields, worked out once from OBS_INDEX.
+_DECODE_STATUS = (_status_at("self"), _status_at("mate"))
+_DECODE_VISION = tuple(_vision_at(who) for who in ("self", "mate", "opp0", "opp1"))
+_DECODE_BALL = tuple(OBS_INDEX[k] for k in ("ball_x", "ball_y", "ball_vx", "ball_vy",
+                                             "ball_age"))
+_DECODE_REST = tuple(OBS_INDEX[k] for k in ("goals_for", "goals_against", "time_left",
+                                             "since_restart"))
+
+
+def decode_observation(obs: np.ndarray) -> TeamObservation:
+    """Read an observation vector back into named quantities (what scripted agents use).
+
+    On Python floats (the vector's float32 entries widened to float64, as numpy's
+    ``asarray(obs, float64)`` does): a scripted team decodes every robot's vector at every
+    decision, and numpy's scalar indexing costs more than the arithmetic."""
+    a = np.asarray(obs, dtype=np.float64)
+    if a.shape != (OBS_SIZE,):
+        raise ValueError(f"an observation has shape ({OBS_SIZE},), got {a.shape}")
+    o = a.tolist()
+    atan2 = math.atan2
+    me, mate = (ObservedRobot(o[x], o[y], atan2(o[s], o[c]), age=o[age],
+                              possession=o[held] > 0.5)
+                for x, y, s, c, age, held in _DECODE_STATUS)
+    seen_me, seen_mate, seen_opp0, seen_opp1 = (
+        ObservedRobot(o[x], o[y], atan2(o[s], o[c]), o[vx], o[vy], o[age])
+        for x, y, s, c, vx, vy, age in _DECODE_VISION)
+    bx, by, bvx, bvy, bage = _DECODE_BALL
+    goals_for, goals_against, time_left, since_restart = _DECODE_REST
     return TeamObservation(
-        me=status("self"), mate=status("mate"), ball=ball,
-        vision=(seen("self"), seen("mate"), seen("opp0"), seen("opp1")),
-        goals_for=int(round(o[ix["goals_for"]])), goals_against=int(round(o[ix["goals_against"]])),
-        time_left=float(o[ix["time_left"]]), since_restart=float(o[ix["since_restart"]]),
+        me=me, mate=mate, ball=ObservedRobot(o[bx], o[by], 0.0, o[bvx], o[bvy], o[bage]),
+        vision=(seen_me, seen_mate, seen_opp0, seen_opp1),
+        goals_for=int(round(o[goals_for])), goals_against=int(round(o[goals_against])),
+        time_left=o[time_left], since_restart=o[since_restart],
     )
 
 
