@@ -46,12 +46,24 @@ def ball_frame(point: Point, ball: Point, direction: Point) -> tuple[float, floa
 
 def segment_distance(p: Point, a: Point, b: Point) -> float:
     """Distance from point ``p`` to the segment ``a``–``b``."""
-    ab = sub(b, a)
-    length2 = ab[0] ** 2 + ab[1] ** 2
-    t = 0.0 if length2 < 1e-12 else ((p[0] - a[0]) * ab[0] + (p[1] - a[1]) * ab[1]) / length2
-    return norm(sub(p, add(a, ab, min(1.0, max(0.0, t)))))
+    # The arithmetic of sub, add and norm written out, in their order (the same bits):
+    # the baseline measures every shot and dribble line against every robot, so this is
+    # its most called function.
+    ax, ay = a
+    abx, aby = b[0] - ax, b[1] - ay
+    length2 = abx ** 2 + aby ** 2
+    t = 0.0 if length2 < 1e-12 else ((p[0] - ax) * abx + (p[1] - ay) * aby) / length2
+    t = t if t > 0.0 else 0.0  # max(0.0, t), NaN and -0.0 included
+    t = t if t < 1.0 else 1.0  # min(1.0, t)
+    return math.hypot(p[0] - (ax + t * abx), p[1] - (ay + t * aby))
 
 
 def line_clearance(a: Point, b: Point, obstacles: list[Point]) -> float:
     """How near the nearest obstacle centre comes to the segment ``a``–``b`` (inf if none)."""
-    return min((segment_distance(o, a, b) for o in obstacles), default=math.inf)
+    best = math.inf
+    first = True
+    for o in obstacles:  # min(): the first of equal distances, a NaN first kept
+        d = segment_distance(o, a, b)
+        if first or d < best:
+            best, first = d, False
+    return best
