@@ -25,6 +25,8 @@ BAD_TOOLS = [
     ("ubot_cli.bench_peers", ["--json", "peers.txt"], ["--json", ".json"]),
     ("ubot_cli.bench_lockstep", ["--sizes", "4", "0"], ["--sizes", "at least 1"]),
     ("ubot_cli.bench_lockstep", ["--json", "lockstep.txt"], ["--json", ".json"]),
+    ("ubot_cli.bench_instructions", ["--steps", "0"], ["--steps", "at least 1"]),
+    ("ubot_cli.bench_instructions", ["--json", "counts.txt"], ["--json", ".json"]),
     ("ubot_cli.soak", ["--ticks", "0"], ["--ticks", "at least 1"]),
     ("ubot_cli.soak", ["--duration", "0.01"], ["--duration", "20 ms ticks"]),
     ("ubot_cli.soak", ["--blue", "nosuch"], ["--blue", "nosuch"]),
