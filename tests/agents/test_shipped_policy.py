@@ -38,16 +38,17 @@ def test_the_shipped_pure_policy_records_how_it_was_made() -> None:
     assert made["start_from"] == "agents/policies/pure_ppo_wip.zip"  # its first stage
 
 
-def test_the_seed_2_policy_was_made_by_the_one_command_recipe() -> None:
-    """agents/policies/pure_ppo_seed2.zip: issue 22's second seed, kept beside the shipped."""
+@pytest.mark.parametrize("seed", [2, 3])
+def test_the_other_seeds_policies_were_made_by_the_one_command_recipe(seed) -> None:
+    """agents/policies/pure_ppo_seed{2,3}.zip: issue 22's other seeds, kept beside the shipped."""
     from agents.training import TrainConfig
 
-    made = read_policy_info(POLICIES / "pure_ppo_seed2.zip")["trained_with"]
+    made = read_policy_info(POLICIES / f"pure_ppo_seed{seed}.zip")["trained_with"]
     recipe = TrainConfig.from_file(POLICIES.parent / "configs" / "pure_ppo.toml").to_dict()
-    assert made == {**{k: recipe[k] for k in made}, "seed": 2}  # only the seed differs
-    # settings added after it was trained, at the defaults it ran with
-    assert {k: recipe[k] for k in set(recipe) - set(made)} == {
-        "rollout_workers": False, "match_processes": 0}
+    assert made == {**{k: recipe[k] for k in made}, "seed": seed}  # only the seed differs
+    # settings added after seed 2 was trained, at the defaults it ran with
+    missing = {k: recipe[k] for k in set(recipe) - set(made)}
+    assert missing.items() <= {"rollout_workers": False, "match_processes": 0}.items()
 
 
 def test_the_shipped_residual_records_how_it_was_made() -> None:
