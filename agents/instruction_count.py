@@ -66,6 +66,8 @@ for i in range(20):  # warm-up: every code path the steps take has run once
     step(i)
 for i in range(steps):
     step(20 + i)
+import ubot_compiled
+print("compiled:", ubot_compiled.state().active)
 """
 
 _COLLECTED = re.compile(r"Collected\s*:\s*(\d+)")
@@ -101,7 +103,8 @@ def parse_collected(output: str) -> int:
     return int(found[-1])
 
 
-def _run(python: Path, checkout: Path, workload: str, steps: int, valgrind: str | None) -> str:
+def _run(python: Path, checkout: Path, workload: str, steps: int,
+         valgrind: str | None) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONHASHSEED": "0", "PYTHONPATH": str(checkout),
            "PYTHONDONTWRITEBYTECODE": "1"}
     command = [str(python), "-c", _PROGRAM, workload, str(steps)]
@@ -111,15 +114,7 @@ def _run(python: Path, checkout: Path, workload: str, steps: int, valgrind: str 
     if done.returncode != 0:
         raise InstructionCountError(f"{checkout}: the {workload} workload failed "
                                     f"(exit {done.returncode}):\n{done.stderr[-2000:]}")
-    return done.stderr
-
-
-def _compiled(python: Path, checkout: Path) -> bool:
-    probe = "import ubot_compiled, ubot_env; print(ubot_compiled.state().active)"
-    env = {**os.environ, "PYTHONPATH": str(checkout)}
-    done = subprocess.run([str(python), "-c", probe], cwd=checkout, env=env,
-                          capture_output=True, text=True)
-    return done.stdout.strip().endswith("True")
+    return done
 
 
 def instructions_per_step(checkout: Path, workload: str = "training", steps: int = 200,
@@ -140,7 +135,8 @@ def instructions_per_step(checkout: Path, workload: str = "training", steps: int
     checkout = Path(checkout).resolve()
     python = python_of(checkout)
     _run(python, checkout, workload, 1, tool)
-    base = parse_collected(_run(python, checkout, workload, 0, tool))
-    total = parse_collected(_run(python, checkout, workload, steps, tool))
+    base = parse_collected(_run(python, checkout, workload, 0, tool).stderr)
+    counted = _run(python, checkout, workload, steps, tool)
+    total = parse_collected(counted.stderr)
     return InstructionCount(checkout, workload, steps, (total - base) / steps, base,
-                            _compiled(python, checkout))
+                            "compiled: True" in counted.stdout)

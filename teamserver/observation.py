@@ -200,22 +200,22 @@ class ObservationBuilder:
 
         Rows of Python floats, not arrays: a few dozen numbers, where numpy's cost per call
         is most of the work; the arithmetic is the same, operation for operation."""
-        status: list[tuple[float, ...]] = []
+        status = []
         for pose, possession, age in statuses:
             if pose is None:
                 status.append((0.0, 0.0, 0.0, 0.0, 0.0, AGE_CAP))
             else:
                 x, y, theta = pose
                 status.append((x, y, math.cos(theta), math.sin(theta), float(possession), age))
-        vision: list[tuple[float, ...]] = []
+        vision = []
         for track in (*tracker.robots, tracker.ball):
-            seen = track.pose
-            if seen is None:
+            pose = track.pose
+            if pose is None:
                 vision.append((0.0, 0.0, 0.0, 0.0, 0.0, 0.0, AGE_CAP))
                 continue
             vx, vy = track.velocity()
-            theta = seen[2] if len(seen) > 2 else 0.0
-            vision.append((seen[0], seen[1], math.cos(theta), math.sin(theta), vx, vy,
+            theta = pose[2] if len(pose) > 2 else 0.0
+            vision.append((pose[0], pose[1], math.cos(theta), math.sin(theta), vx, vy,
                            (now_ms - track.capture_ms) / 1000.0))
         return status, vision
 

@@ -17,7 +17,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from agents.instruction_count import WORKLOADS, InstructionCountError, instructions_per_step
+from agents.instruction_count import (
+    WORKLOADS,
+    InstructionCountError,
+    instructions_per_step,
+    python_of,
+)
 from ubot_cli import cli
 from ubot_cli.bench_table import check_json_output, print_table, write_json
 
@@ -40,8 +45,10 @@ def main(argv: list[str] | None = None) -> dict:
     check_json_output(parser, args.json)
     checkouts = list(dict.fromkeys(path.resolve() for path in args.checkout))  # each once
     for checkout in checkouts:
-        if not (checkout / ".venv" / "bin" / "python").is_file():
-            parser.error(f"--checkout: {checkout} has no .venv/bin/python (run `make` there)")
+        try:
+            python_of(checkout)
+        except InstructionCountError as error:
+            parser.error(f"--checkout: {error}")
 
     rows: dict[str, dict] = {}
     for workload in args.workload:
