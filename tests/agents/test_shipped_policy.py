@@ -35,20 +35,29 @@ def test_the_shipped_pure_policy_records_how_it_was_made() -> None:
     assert info["relative_targets"] is True and info["relative_reach"] == 1.5
     made = info["trained_with"]
     assert made["features"] == "ego" and made["opponent"] == "baseline"
-    assert made["start_from"] == "agents/policies/pure_ppo_wip.zip"  # its first stage
+    assert made["seed"] == 3  # the best of issue 22's three seeds over 200 fresh matches
 
 
-@pytest.mark.parametrize("seed", [2, 3])
-def test_the_other_seeds_policies_were_made_by_the_one_command_recipe(seed) -> None:
-    """agents/policies/pure_ppo_seed{2,3}.zip: issue 22's other seeds, kept beside the shipped."""
+@pytest.mark.parametrize("name, seed", [("pure_ppo.zip", 3), ("pure_ppo_seed2.zip", 2)])
+def test_the_one_command_seeds_policies_were_made_by_the_shipped_recipe(name, seed) -> None:
+    """The shipped ``trained`` (seed 3) and seed 2's, kept beside it: issue 22's recipe."""
     from agents.training import TrainConfig
 
-    made = read_policy_info(POLICIES / f"pure_ppo_seed{seed}.zip")["trained_with"]
+    made = read_policy_info(POLICIES / name)["trained_with"]
     recipe = TrainConfig.from_file(POLICIES.parent / "configs" / "pure_ppo.toml").to_dict()
     assert made == {**{k: recipe[k] for k in made}, "seed": seed}  # only the seed differs
     # settings added after seed 2 was trained, at the defaults it ran with
     missing = {k: recipe[k] for k in set(recipe) - set(made)}
     assert missing.items() <= {"rollout_workers": False, "match_processes": 0}.items()
+
+
+def test_seed_1s_policy_was_made_in_two_runs() -> None:
+    """agents/policies/pure_ppo_seed1.zip, the first ``trained``: pure_ppo_more from the wip."""
+    info = read_policy_info(POLICIES / "pure_ppo_seed1.zip")
+    assert info["prior"] is None and info["relative_targets"] is True
+    made = info["trained_with"]
+    assert made["features"] == "ego" and made["seed"] == 1
+    assert made["start_from"] == "agents/policies/pure_ppo_wip.zip"  # its first stage
 
 
 def test_the_shipped_residual_records_how_it_was_made() -> None:
