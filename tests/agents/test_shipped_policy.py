@@ -68,6 +68,16 @@ def test_the_shipped_residual_records_how_it_was_made() -> None:
     assert info["trained_with"]["opponent"] == "baseline"
 
 
+def test_the_residual_recipes_other_seed_was_made_by_the_shipped_recipe() -> None:
+    """agents/policies/residual_ppo_seed2.zip: its final.zip, like the shipped seed 1's."""
+    from agents.training import TrainConfig
+
+    info = read_policy_info(POLICIES / "residual_ppo_seed2.zip")
+    recipe = TrainConfig.from_file(POLICIES.parent / "configs" / "residual_ppo.toml").to_dict()
+    assert info["trained_with"] == {**recipe, "seed": 2}  # only the seed differs
+    assert info["prior"] == "baseline" and info["steps"] == read_policy_info(RESIDUAL)["steps"]
+
+
 @pytest.mark.parametrize("name", ["trained", "residual"])
 def test_shipped_policy_plays_a_short_match_as_either_colour(name) -> None:
     for colour in ("blue", "yellow"):
