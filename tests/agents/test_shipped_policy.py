@@ -68,13 +68,14 @@ def test_the_shipped_residual_records_how_it_was_made() -> None:
     assert info["trained_with"]["opponent"] == "baseline"
 
 
-def test_the_residual_recipes_other_seed_was_made_by_the_shipped_recipe() -> None:
-    """agents/policies/residual_ppo_seed2.zip: its final.zip, like the shipped seed 1's."""
+@pytest.mark.parametrize("seed", [2, 3])
+def test_the_residual_recipes_other_seeds_were_made_by_the_shipped_recipe(seed) -> None:
+    """agents/policies/residual_ppo_seed{2,3}.zip: each run's final.zip, like seed 1's."""
     from agents.training import TrainConfig
 
-    info = read_policy_info(POLICIES / "residual_ppo_seed2.zip")
+    info = read_policy_info(POLICIES / f"residual_ppo_seed{seed}.zip")
     recipe = TrainConfig.from_file(POLICIES.parent / "configs" / "residual_ppo.toml").to_dict()
-    assert info["trained_with"] == {**recipe, "seed": 2}  # only the seed differs
+    assert info["trained_with"] == {**recipe, "seed": seed}  # only the seed differs
     assert info["prior"] == "baseline" and info["steps"] == read_policy_info(RESIDUAL)["steps"]
 
 
