@@ -48,18 +48,17 @@ from controllers.packet_types import (  # noqa: F401 - re-exported: the codec's 
 Value = Any  # a number (m, rad, s) or a digit, as the parameter's name says
 Data = Any  # bytes or bytearray
 
-_BYTES: Final = (bytes, bytearray)
-_NUMBER: Final = (int, float)  # what encode accepts for a position, angle or age (bool is an int)
-
 
 # Field tables (name, width, signed): the one description the codec and its errors use.
-_COMMAND_FIELDS: Final = (
+# Not Final: mypyc would build a Final tuple afresh at every use (here twelve tuples a
+# decoded packet), where a module global is one dict lookup.
+_COMMAND_FIELDS: tuple[tuple[str, int, bool], ...] = (
     ("target_x", 5, True), ("target_y", 5, True), ("target_theta", 4, True),
     ("vision_x", 5, True), ("vision_y", 5, True), ("vision_theta", 4, True),
     ("vision_age", 3, False), ("kick_force", 1, False), ("kick_command", 1, False),
     ("dribbler", 1, False), ("validity", 1, False),
 )
-_STATUS_FIELDS: Final = (
+_STATUS_FIELDS: tuple[tuple[str, int, bool], ...] = (
     ("target_x", 5, True), ("target_y", 5, True), ("target_theta", 4, True),
     ("x", 5, True), ("y", 5, True), ("theta", 4, True),
     ("kick_force", 1, False), ("kick_and_possession", 1, False), ("dribbler", 1, False),
@@ -71,6 +70,10 @@ _PLUS: Final = 43  # ord("+")
 _MINUS: Final = 45  # ord("-")
 _ZERO: Final = 48  # ord("0")
 _NINE: Final = 57  # ord("9")
+# math.degrees and math.radians are these very products (CPython's mathmodule.c), written
+# out so that compiled code multiplies unboxed floats instead of calling the math module.
+_DEGREES_PER_RADIAN: Final = 180.0 / math.pi
+_RADIANS_PER_DEGREE: Final = math.pi / 180.0
 
 
 def _read_fields(data: bytes | bytearray, start: int, length: int,
@@ -153,7 +156,7 @@ def _out_of_range(kind: str, spans: dict[str, str], name: str, value: int,
 
 def decode_command(data: Data) -> CommandPacket:
     """37 bytes -> CommandPacket in SI units; raises PacketError."""
-    if not isinstance(data, _BYTES):
+    if not (isinstance(data, bytes) or isinstance(data, bytearray)):
         raise PacketError(f"command packet: expected bytes, got {type(data).__name__}", "type")
     fields = _read_fields(data, COMMAND_START, COMMAND_LENGTH, _COMMAND_FIELDS)
     if fields is None:
@@ -167,14 +170,14 @@ def decode_command(data: Data) -> CommandPacket:
         raise _out_of_range("command", _COMMAND_BYTES, "kick_command", kick, "0-2")
     if validity > 7:
         raise _out_of_range("command", _COMMAND_BYTES, "validity", validity, "0-7")
-    return CommandPacket(tx / 1000.0, ty / 1000.0, math.radians(tth),
-                         vx / 1000.0, vy / 1000.0, math.radians(vth), age / 1000.0,
+    return CommandPacket(tx / 1000.0, ty / 1000.0, tth * _RADIANS_PER_DEGREE,
+                         vx / 1000.0, vy / 1000.0, vth * _RADIANS_PER_DEGREE, age / 1000.0,
                          force, kick, dribbler, validity)
 
 
 def decode_status(data: Data) -> StatusPacket:
     """33 bytes -> StatusPacket in SI units; raises PacketError."""
-    if not isinstance(data, _BYTES):
+    if not (isinstance(data, bytes) or isinstance(data, bytearray)):
         raise PacketError(f"status packet: expected bytes, got {type(data).__name__}", "type")
     fields = _read_fields(data, STATUS_START, STATUS_LENGTH, _STATUS_FIELDS)
     if fields is None:
@@ -188,9 +191,20 @@ def decode_status(data: Data) -> StatusPacket:
     if kick > KICK_ON_BALL or possession > 1:
         raise _out_of_range("status", _STATUS_BYTES, "kick_and_possession",
                             kick_and_possession, "kick command 0-2 + 4 * possession")
-    return StatusPacket(tx / 1000.0, ty / 1000.0, math.radians(tth),
-                        x / 1000.0, y / 1000.0, math.radians(th),
+    return StatusPacket(tx / 1000.0, ty / 1000.0, tth * _RADIANS_PER_DEGREE,
+                        x / 1000.0, y / 1000.0, th * _RADIANS_PER_DEGREE,
                         force, kick, bool(possession), dribbler)
+
+
+def _is_number(value: Value) -> bool:
+    """What encode accepts for a position, angle or age: an int or a float (bool is an int)."""
+    return isinstance(value, float) or isinstance(value, int)
+
+
+def _half_away(value: float) -> int:
+    """``value`` rounded to an integer, halves away from zero (the packets' rounding);
+    ValueError for nan, OverflowError for an infinity."""
+    return int(value + 0.5) if value >= 0.0 else -int(0.5 - value)
 
 
 def _mm(kind: str, name: str, metres: Value) -> int:
@@ -199,7 +213,7 @@ def _mm(kind: str, name: str, metres: Value) -> int:
     scaled = metres * 1000.0
     # Out of range before rounding: a huge metres value would overflow to inf here.
     if -MAX_MM - 1 < scaled < MAX_MM + 1:
-        mm = int(scaled + 0.5) if scaled >= 0.0 else -int(0.5 - scaled)
+        mm = _half_away(scaled)
     else:
         mm = MAX_MM + 1  # beyond reach: fails the check below
     if not -MAX_MM <= mm <= MAX_MM:
@@ -210,8 +224,7 @@ def _mm(kind: str, name: str, metres: Value) -> int:
 def _deg(kind: str, name: str, radians: Value) -> int:
     if not isinstance(radians, int | float) or not math.isfinite(radians):
         raise PacketError(f"{kind} packet: {name} = {radians!r} is not a finite number", "type")
-    degrees = math.degrees(wrap_angle(radians))  # [-180, 180): the same heading
-    return int(degrees + 0.5) if degrees >= 0.0 else -int(0.5 - degrees)
+    return _half_away(wrap_angle(radians) * _DEGREES_PER_RADIAN)  # [-180, 180]: the same heading
 
 
 def _digit(kind: str, name: str, value: Value, top: int) -> int:
@@ -241,29 +254,30 @@ def encode_command_fields(target_x: Value, target_y: Value, target_theta: Value,
     # Fast path, as in encode_status_fields: the numbers the checked path accepts, its own
     # arithmetic, one range check. Anything else falls through to the checked path, which
     # gives the same bytes or names what is wrong.
-    if (isinstance(target_x, _NUMBER) and isinstance(target_y, _NUMBER)
-            and isinstance(target_theta, _NUMBER) and isinstance(vision_x, _NUMBER)
-            and isinstance(vision_y, _NUMBER) and isinstance(vision_theta, _NUMBER)
-            and isinstance(vision_age, _NUMBER)
+    if (_is_number(target_x) and _is_number(target_y) and _is_number(target_theta)
+            and _is_number(vision_x) and _is_number(vision_y) and _is_number(vision_theta)
+            and _is_number(vision_age)
             and type(kick_force) is int and type(kick_command) is int
             and type(dribbler) is int and type(validity) is int):
+        # Unboxed floats once compiled (an int converts as Python's int * float does).
+        ftx: float = target_x
+        fty: float = target_y
+        ftth: float = target_theta
+        fvx: float = vision_x
+        fvy: float = vision_y
+        fvth: float = vision_theta
+        fage: float = vision_age
         try:
-            fx = target_x * 1000.0
-            fy = target_y * 1000.0
-            fvx = vision_x * 1000.0
-            fvy = vision_y * 1000.0
-            age = vision_age * 1000.0
-            fth = math.degrees(wrap_angle(target_theta))
-            fvth = math.degrees(wrap_angle(vision_theta))
-            tx = int(fx + 0.5) if fx >= 0.0 else -int(0.5 - fx)
-            ty = int(fy + 0.5) if fy >= 0.0 else -int(0.5 - fy)
-            vx = int(fvx + 0.5) if fvx >= 0.0 else -int(0.5 - fvx)
-            vy = int(fvy + 0.5) if fvy >= 0.0 else -int(0.5 - fvy)
-            tth = int(fth + 0.5) if fth >= 0.0 else -int(0.5 - fth)
-            vth = int(fvth + 0.5) if fvth >= 0.0 else -int(0.5 - fvth)
+            tx = _half_away(ftx * 1000.0)
+            ty = _half_away(fty * 1000.0)
+            tth = _half_away(wrap_angle(ftth) * _DEGREES_PER_RADIAN)
+            vx = _half_away(fvx * 1000.0)
+            vy = _half_away(fvy * 1000.0)
+            vth = _half_away(wrap_angle(fvth) * _DEGREES_PER_RADIAN)
         except (ValueError, OverflowError):  # nan or inf
             pass
         else:
+            age = fage * 1000.0
             if (-MAX_MM <= tx <= MAX_MM and -MAX_MM <= ty <= MAX_MM and -MAX_MM <= vx <= MAX_MM
                     and -MAX_MM <= vy <= MAX_MM and 0.0 <= age < MAX_AGE_MS + 0.5
                     and 0 <= kick_force <= 9 and 0 <= kick_command <= KICK_ON_BALL
@@ -306,36 +320,37 @@ def encode_status_fields(target_x: Value, target_y: Value, target_theta: Value, 
                          y: Value, theta: Value, kick_force: Value, kick_command: Value,
                          possession: Value, dribbler: Value) -> bytes:
     """encode_status without building a StatusPacket first (the robot does this each period)."""
-    # Fast path: plain arithmetic, one range check. Anything odd falls through to the
-    # checked path, which names what is wrong.
-    tx = ty = px = py = tth = th = 0
-    try:
-        ftx = target_x * 1000.0
-        fty = target_y * 1000.0
-        fpx = x * 1000.0
-        fpy = y * 1000.0
-        ftth = math.degrees(wrap_angle(target_theta))
-        fth = math.degrees(wrap_angle(theta))
-        tx = int(ftx + 0.5) if ftx >= 0.0 else -int(0.5 - ftx)
-        ty = int(fty + 0.5) if fty >= 0.0 else -int(0.5 - fty)
-        px = int(fpx + 0.5) if fpx >= 0.0 else -int(0.5 - fpx)
-        py = int(fpy + 0.5) if fpy >= 0.0 else -int(0.5 - fpy)
-        tth = int(ftth + 0.5) if ftth >= 0.0 else -int(0.5 - ftth)
-        th = int(fth + 0.5) if fth >= 0.0 else -int(0.5 - fth)
-        fast = (-MAX_MM <= tx <= MAX_MM and -MAX_MM <= ty <= MAX_MM
-                and -MAX_MM <= px <= MAX_MM and -MAX_MM <= py <= MAX_MM
-                and type(kick_force) is int and 0 <= kick_force <= 9
-                and type(kick_command) is int and 0 <= kick_command <= KICK_ON_BALL
-                and type(dribbler) is int and 0 <= dribbler <= 9
-                and type(possession) is bool)
-    except (TypeError, ValueError, OverflowError):
-        fast = False
-    if not fast:
-        return _encode_status_checked(StatusPacket(target_x, target_y, target_theta, x, y,
-                                                   theta, kick_force, kick_command,
-                                                   possession, dribbler))
-    return _STATUS_FORMAT % (tx, ty, tth, px, py, th, kick_force,
-                             kick_command + 4 * possession, dribbler)
+    # Fast path, as in encode_command_fields: the numbers the checked path accepts, its own
+    # arithmetic on unboxed floats, one range check. Anything else falls through to the
+    # checked path, which gives the same bytes or names what is wrong.
+    if (_is_number(target_x) and _is_number(target_y) and _is_number(target_theta)
+            and _is_number(x) and _is_number(y) and _is_number(theta)
+            and type(kick_force) is int and type(kick_command) is int
+            and type(dribbler) is int and type(possession) is bool):
+        ftx: float = target_x
+        fty: float = target_y
+        ftth: float = target_theta
+        fx: float = x
+        fy: float = y
+        fth: float = theta
+        try:
+            tx = _half_away(ftx * 1000.0)
+            ty = _half_away(fty * 1000.0)
+            tth = _half_away(wrap_angle(ftth) * _DEGREES_PER_RADIAN)
+            px = _half_away(fx * 1000.0)
+            py = _half_away(fy * 1000.0)
+            th = _half_away(wrap_angle(fth) * _DEGREES_PER_RADIAN)
+        except (ValueError, OverflowError):  # nan or inf
+            pass
+        else:
+            if (-MAX_MM <= tx <= MAX_MM and -MAX_MM <= ty <= MAX_MM
+                    and -MAX_MM <= px <= MAX_MM and -MAX_MM <= py <= MAX_MM
+                    and 0 <= kick_force <= 9 and 0 <= kick_command <= KICK_ON_BALL
+                    and 0 <= dribbler <= 9):
+                return _STATUS_FORMAT % (tx, ty, tth, px, py, th, kick_force,
+                                         kick_command + 4 * possession, dribbler)
+    return _encode_status_checked(StatusPacket(target_x, target_y, target_theta, x, y, theta,
+                                               kick_force, kick_command, possession, dribbler))
 
 
 def _encode_status_checked(status: Any) -> bytes:  # a StatusPacket, fields unchecked

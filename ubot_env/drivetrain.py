@@ -292,6 +292,31 @@ def mouth_coordinates(x, y, theta, bx, by, front_offset, ball_radius):
     return forward - front_offset - ball_radius, lateral
 
 
+@njit(cache=True)
+def read_out(bodies, layout, n_robots, robot_c, ball_c, poses, sensed):
+    """What the world's truth and sensors read between substeps, worked out once per state
+    in compiled code rather than at every read: each robot's pose (x m, y m, θ rad wrapped
+    to [−π, π)) into ``poses`` (n, 3), and its ball sensor (1.0 while the break-beam in the
+    mouth sees the ball, else 0.0) into ``sensed`` (n,). Python's float ``%`` and numba's
+    are the same operation (fmod, then the divisor's sign), as are the mouth's."""
+    ca, cp = layout[0], layout[1]
+    ball = n_robots
+    bx = bodies[ball, cp]
+    by = bodies[ball, cp + 1]
+    ball_r = ball_c[BALL_RADIUS]
+    for i in range(n_robots):
+        theta = bodies[i, ca]
+        x = bodies[i, cp]
+        y = bodies[i, cp + 1]
+        poses[i, 0] = x
+        poses[i, 1] = y
+        poses[i, 2] = (theta + math.pi) % (2 * math.pi) - math.pi
+        rc = robot_c[i]
+        gap, lateral = mouth_coordinates(x, y, theta, bx, by, rc[FRONT_OFFSET], ball_r)
+        seen = abs(lateral) <= rc[MOUTH_HALF_WIDTH] and -ball_r <= gap <= rc[SENSOR_RANGE]
+        sensed[i] = 1.0 if seen else 0.0
+
+
 ROLLER_CREEP = 0.01  # m/s; ours: below this sideways speed the rollers' rolling resistance
 #                     fades linearly to zero (a dry force has no direction at rest)
 
@@ -472,10 +497,11 @@ def _store_c_int(typingctx, address, value):
 
 @njit(cache=True)
 def run_substeps(n, bodies, layout, n_robots, duties, dribbler, wheel_c, robot_c, ball_c,
-                 wheel_s, robot_s, forces, encoders, dt, max_travel, c):
+                 wheel_s, robot_s, forces, encoders, dt, max_travel, c, poses, sensed):
     """``n`` whole substeps: per piece, this kernel, the force write, ``cpSpaceStep``, the
     state read, exactly as ``World.step`` does them from Python (``c``: the C address
-    table, columns ``C_*``). ``bodies`` is the read buffer's memory, so it stays current."""
+    table, columns ``C_*``), then ``read_out`` into ``poses`` and ``sensed``. ``bodies``
+    is the read buffer's memory, so it stays current."""
     each, step, space = c[C_EACH_BODY], c[C_SPACE_STEP], c[C_SPACE]
     forces_num, state_num, n_forces = c[C_FORCES_NUM], c[C_STATE_NUM], c[C_N_FORCES]
     cv = layout[2]
@@ -493,6 +519,7 @@ def run_substeps(n, bodies, layout, n_robots, duties, dribbler, wheel_c, robot_c
             # pymunk.batch.get_space_bodies after Buffer.clear(): it appends from element 0.
             _store_c_int(state_num, 0)
             _call_each_body(each, space, c[C_GET_ITERATOR], c[C_GET_DATA])
+    read_out(bodies, layout, n_robots, robot_c, ball_c, poses, sensed)
 
 
 
@@ -503,7 +530,7 @@ def run_substeps(n, bodies, layout, n_robots, duties, dribbler, wheel_c, robot_c
 # largest travel come in a float row. Rows of addresses, not lists of arrays: numba would
 # unbox every array of every world at every call.
 MANY_ARRAYS = ("bodies", "layout", "duties", "dribbler", "wheel_c", "robot_c", "ball_c",
-               "wheel_s", "robot_s", "forces", "encoders", "table")
+               "wheel_s", "robot_s", "forces", "encoders", "table", "poses", "sensed")
 MANY_INT64 = ("layout", "encoders", "table")  # the rest are float64
 MANY_SLOT = 4  # per array: address, then up to three dimensions (unused ones 1)
 MANY_N_ROBOTS = len(MANY_ARRAYS) * MANY_SLOT  # the row's last column
@@ -565,4 +592,5 @@ def run_substeps_many(n, rows, floats):
         run_substeps(n, _view2(r, 0, f), _view1(r, 1, i), r[MANY_N_ROBOTS], _view2(r, 2, f),
                      _view1(r, 3, f), _view3(r, 4, f), _view2(r, 5, f), _view1(r, 6, f),
                      _view3(r, 7, f), _view2(r, 8, f), _view2(r, 9, f), _view2(r, 10, i),
-                     floats[k, 0], floats[k, 1], _view1(r, 11, i))
+                     floats[k, 0], floats[k, 1], _view1(r, 11, i), _view2(r, 12, f),
+                     _view1(r, 13, f))

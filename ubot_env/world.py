@@ -192,6 +192,9 @@ class World:
         self.dribbler = np.zeros(n)  # dribbler duty 0..1
         self._encoders = np.zeros((n, 3), dtype=np.int64)
         self._forces = np.zeros((n + 1, 3))
+        # drivetrain.read_out's results, current with the bodies: true poses, ball sensors.
+        self._poses = np.zeros((n, 3))
+        self._sensed = np.zeros(n)
         self._last_kick_ms = [-10**9] * n  # when each last kicked, ms
         # Ball speed per force level, m/s, from each robot's kicker model and battery.
         self._kick_speeds = [rp.kicker.ball_speeds(rp.battery, bp.mass)
@@ -231,18 +234,21 @@ class World:
         self._read_buffer = batch.Buffer()
         self._native = _NativeSpace(self.space, self._force_buffer, self._read_buffer)
         self._check_body_order()
-        self._read()
+        self._read_buffer.clear()
+        batch.get_space_bodies(self.space, _READ_FIELDS, self._read_buffer)
         # The read buffer keeps its memory from now on (same bodies, same size), so
         # one numpy view serves every substep.
         self._bodies = np.frombuffer(self._read_buffer.float_buf(), dtype=np.float64).reshape(
             -1, self._stride
         )
+        self._read_out()
         # Item access without numpy's scalar machinery, for the per-robot accessors; the
         # firmware sets duties and reads encoders once a period.
         self._cells = memoryview(self._bodies)
         self._encoder_cells = memoryview(self._encoders)
         self._duty_cells = memoryview(self.duties)
         self._dribbler_cells = memoryview(self.dribbler)
+        self._sensed_cells = memoryview(self._sensed)
         self._rows: tuple | None = None  # native_rows' cache
         # What step() works with, in one tuple: one unpack beats a dozen attribute reads
         # when the arena steps one substep at a time.
@@ -260,7 +266,8 @@ class World:
     # index the original grew step by step.
     _PHYSICS = ("space", "field_shapes", "_robot_bodies", "_ball_body")
     _DERIVED = ("_force_buffer", "_read_buffer", "_native", "_bodies", "_cells",
-                "_encoder_cells", "_duty_cells", "_dribbler_cells", "_stepping", "_rows")
+                "_encoder_cells", "_duty_cells", "_dribbler_cells", "_sensed_cells", "_stepping",
+                "_rows")
 
     def __getstate__(self) -> dict:
         snapshot = space_snapshot.take(self.space, [getattr(self, k) for k in self._PHYSICS[1:]])
@@ -292,6 +299,13 @@ class World:
     def _read(self) -> None:
         self._read_buffer.clear()
         batch.get_space_bodies(self.space, _READ_FIELDS, self._read_buffer)
+        self._read_out()
+
+    def _read_out(self) -> None:
+        """Poses and ball sensors from the bodies as read (the compiled step does the same
+        after its last substep)."""
+        dt_.read_out(self._bodies, self._layout, self.n_robots, self._robot_c, self._ball_c,
+                     self._poses, self._sensed)
 
     # --- time -----------------------------------------------------------------------------
     @property
@@ -324,6 +338,7 @@ class World:
                     space.step(h)
                     rbuf.clear()
                     batch.get_space_bodies(space, _READ_FIELDS, rbuf)
+            self._read_out()
         self.stepped(n)
 
     def native_rows(self) -> tuple | None:
@@ -341,7 +356,7 @@ class World:
             if table is None:  # pragma: no cover - a pymunk without the cffi internals
                 return None
             row = dt_.many_row((bodies, layout, self.duties, self.dribbler, wc, rc, bc, ws, rs,
-                                forces, enc, table), nr)
+                                forces, enc, table, self._poses, self._sensed), nr)
             rows = self._rows = (row.reshape(1, -1), np.array([[dt, travel]]), self.duties,
                                  self.dribbler)
         return rows if self._native.quiet() else None
@@ -416,10 +431,9 @@ class World:
         return e[robot, 0], e[robot, 1], e[robot, 2]
 
     def ball_sensor(self, robot: int) -> bool:
-        """Whether the break-beam in the mouth sees the ball."""
-        gap, lateral = self._mouth(robot)
-        _, half_width, sensor_range = self._mouth_c[robot]
-        return abs(lateral) <= half_width and -self._ball_radius <= gap <= sensor_range
+        """Whether the break-beam in the mouth sees the ball (``drivetrain.read_out``'s
+        reading, made with every new state of the bodies)."""
+        return self._sensed_cells[robot] != 0.0
 
     def _mouth(self, robot: int) -> tuple[float, float]:
         """The ball relative to a robot's face: (surface gap m, lateral offset m).
@@ -443,14 +457,9 @@ class World:
     def robot_poses(self) -> np.ndarray:
         """True poses of all robots, (n, 3): x m, y m, θ rad wrapped to [−π, π).
 
-        On Python floats, one array made at the end: the referee, the rewards and the
-        camera ask for them every tick. Python's float ``%`` is numpy's ``remainder``
-        (fmod, then the divisor's sign), so θ gets the same bits as in numpy."""
-        b, ca, cp = self._cells, self._ca, self._cp
-        flat: list[float] = []
-        for i in range(self.n_robots):
-            flat += (b[i, cp], b[i, cp + 1], (b[i, ca] + _PI) % _TWO_PI - _PI)
-        return np.array(flat).reshape(self.n_robots, 3)
+        A copy of ``drivetrain.read_out``'s, made with every new state of the bodies: the
+        referee, the rewards and the camera ask for them every tick."""
+        return self._poses.copy()
 
     def ball_at_mouth(self, robot: int, gap: float = 0.002) -> tuple[float, float]:
         """Where the ball sits in a robot's mouth, ``gap`` (m) clear of its flat face."""

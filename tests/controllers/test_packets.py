@@ -15,6 +15,7 @@ from controllers.packets import (
     PacketError,
     StatusPacket,
     _encode_command_checked,
+    _encode_status_checked,
     decode_command,
     decode_status,
     encode_command,
@@ -204,3 +205,17 @@ def test_encode_commands_fast_path_gives_the_checked_paths_bytes_or_error(
         except PacketError as error:
             return (str(error), error.reason)
     assert outcome(encode_command) == outcome(_encode_command_checked)
+
+
+@settings(max_examples=500)
+@given(st.builds(StatusPacket, _ANY_NUMBER, _ANY_NUMBER, _ANY_NUMBER, _ANY_NUMBER,
+                 _ANY_NUMBER, _ANY_NUMBER, _ANY_DIGIT, _ANY_DIGIT,
+                 st.one_of(st.booleans(), st.sampled_from([0, 1, None])), _ANY_DIGIT))
+def test_encode_statuses_fast_path_gives_the_checked_paths_bytes_or_error(
+        status: StatusPacket) -> None:
+    def outcome(encode):
+        try:
+            return encode(status)
+        except PacketError as error:
+            return (str(error), error.reason)
+    assert outcome(encode_status) == outcome(_encode_status_checked)

@@ -148,6 +148,45 @@ def test_a_post_step_callback_still_runs_after_the_step():
     assert seen == [2] and world._native.quiet()
 
 
+def test_the_read_out_is_the_rule_on_the_bodies_after_every_step_and_teleport():
+    """World.robot_poses and World.ball_sensor come from drivetrain.read_out, made with every
+    new state of the bodies: they equal the rule worked on the bodies as they are now
+    (θ wrapped by Python's float %, the break-beam's reach in the mouth), to the bit."""
+    world = World(robots=2)
+    rng = np.random.default_rng(5)
+    radius = world.params.ball.radius
+
+    def check():
+        for i in range(2):
+            x, y, theta = world._pose_raw(i)
+            expected = (x, y, (theta + math.pi) % (2 * math.pi) - math.pi)
+            assert tuple(world.robot_poses()[i].tolist()) == expected
+            rp = world.robot_params[i]
+            gap, lateral = world._mouth(i)
+            seen = abs(lateral) <= rp.mouth_width / 2 and -radius <= gap <= rp.ball_sensor_range
+            assert world.ball_sensor(i) is seen
+
+    seen_any = False
+    for k in range(200):
+        if k % 3 == 0:  # a teleport: set_robot_pose and set_ball read the bodies back
+            x, y, theta = rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-20, 20)
+            world.set_robot_pose(0, x, y, theta)
+            world.set_ball(*world.ball_at_mouth(0, gap=rng.uniform(-0.01, 0.03)))
+        else:
+            if k % 10 == 1:  # pymunk's own Space.step: World.step's Python path
+                world.space.add_post_step_callback(lambda space, key: None, k)
+                assert not world._native.quiet()
+            world.set_duties(0, *rng.uniform(-1, 1, 3))
+            world.set_dribbler(0, 1.0)
+            world.step(int(rng.integers(1, 4)))
+        check()
+        seen_any = seen_any or world.ball_sensor(0)
+    assert seen_any  # the sensor's both answers were checked
+    poses = world.robot_poses()
+    poses[:] = 99.0  # a copy: the caller's to change
+    assert world.robot_poses()[0, 0] != 99.0
+
+
 def test_the_sensors_use_the_kernels_mouth_arithmetic():
     """World.ball_sensor works in plain floats; drivetrain.mouth_coordinates (the kernel's)
     gives the very same bits."""
