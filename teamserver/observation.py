@@ -21,6 +21,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+try:  # the ufunc np.clip ends in (numpy >= 2); its Python wrappers cost four times its work
+    from numpy._core.umath import clip as _clip
+except ImportError:  # pragma: no cover - numpy 1
+    from numpy.core.umath import clip as _clip
+
 from teamserver.field import FieldLayout
 from teamserver.team_frame import Pose
 from teamserver.vision import VisionFrame
@@ -236,7 +241,7 @@ class ObservationBuilder:
             row += (sign * x, sign * y, sign * c, sign * s, sign * vx, sign * vy, age)
         row += (goals[0], goals[1], time_left, since_restart)
         obs = np.array(row, dtype=np.float32)
-        np.clip(obs, self.low, self.high, out=obs)
+        _clip(obs, self.low, self.high, out=obs)  # np.clip's ufunc, without its wrappers
         return obs
 
 

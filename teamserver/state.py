@@ -70,7 +70,10 @@ def check_action(agent: str, action: Any) -> np.ndarray:
     if a.dtype.kind not in "biuf":
         raise ValueError(f"{agent}: action must be {ACTION_SIZE} numbers (float, int or "
                          f"bool; got dtype {a.dtype}: {shown(action)})")
-    with np.errstate(over="ignore"):  # a long double beyond float64 becomes inf: rejected
+    if a.dtype.kind == "f" and a.dtype.itemsize > 8:
+        with np.errstate(over="ignore"):  # a long double beyond float64 becomes inf: rejected
+            a = a.astype(np.float64)
+    else:  # nothing else overflows float64 (np.errstate costs five times the conversion)
         a = a.astype(np.float64)
     if a.shape != (ACTION_SIZE,):
         raise ValueError(f"{agent}: action must have shape ({ACTION_SIZE},) "

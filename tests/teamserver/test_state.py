@@ -52,6 +52,24 @@ def test_good_actions_pass_as_float64() -> None:
     assert a.dtype == np.float64 and a.tolist() == [1.0, 0.0, 1.0, 0.5, -1.0, 0.0]
 
 
+@pytest.mark.parametrize("dtype", [np.float16, np.float32, np.float64, np.int8, np.int64,
+                                   np.uint64, np.bool_])
+def test_every_real_dtype_converts_without_overflow(dtype) -> None:
+    info = np.finfo(dtype) if np.issubdtype(dtype, np.floating) else (
+        np.iinfo(dtype) if np.issubdtype(dtype, np.integer) else None)
+    top = info.max if info is not None else True
+    a = check_action("blue_0", np.array([top, 0, 0, 0, 0, 0], dtype=dtype))
+    assert a.dtype == np.float64 and a[0] == float(top)
+
+
+@pytest.mark.skipif(np.finfo(np.longdouble).max <= np.finfo(np.float64).max,
+                    reason="this platform's long double is a float64")
+def test_a_long_double_beyond_float64_is_refused_as_non_finite() -> None:
+    big = np.longdouble(np.finfo(np.float64).max) * 4
+    with pytest.raises(ValueError, match="blue_0: action has non-finite values in target_x"):
+        check_action("blue_0", np.array([big, 0, 0, 0, 0, 0], dtype=np.longdouble))
+
+
 def test_agents_are_checked_at_construction() -> None:
     TeamServerState(AGENTS, FieldLayout())
     for bad in [(), ("blue_0", "blue_0"), ("red_0",)]:
