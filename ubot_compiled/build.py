@@ -38,6 +38,7 @@ COMPILED_MODULES = (
     "controllers.firmware",
     "ubot_env.random_draws",  # the links' jitter: one draw per radio write
     "ubot_env.bluetooth_link",
+    "ubot_env.plant_port",  # the HAL's reads and writes of the plant's arrays
     "ubot_env.sim_hal",
     "teamserver.client",
     "ubot_env.arena",

@@ -38,18 +38,20 @@ class SimHal:
     def millis(self) -> int:
         return (self.world._time_ms - self.boot_ms) & CLOCK_MASK
 
+    # The world's port (World.port), looked up at each call: a world that replaces its
+    # duty arrays gives itself a new one.
     def read_encoders(self) -> tuple[int, int, int]:
-        c1, c2, c3 = self.world.encoder_counts(self.robot)
+        c1, c2, c3 = self.world._port.encoder_counts(self.robot)
         return c1 & ENCODER_MASK, c2 & ENCODER_MASK, c3 & ENCODER_MASK
 
     def read_ball_sensor(self) -> bool:
-        return self.world.ball_sensor(self.robot)
+        return self.world._port.ball_sensor(self.robot)
 
     def set_motor_duties(self, d1: float, d2: float, d3: float) -> None:
-        self.world.set_duties(self.robot, d1, d2, d3)
+        self.world._port.set_duties(self.robot, d1, d2, d3)
 
     def set_dribbler(self, duty: float) -> None:
-        self.world.set_dribbler(self.robot, duty)
+        self.world._port.set_dribbler(self.robot, duty)
 
     def fire_kicker(self, level: int) -> None:
         self.world.fire_kicker(self.robot, level)

@@ -173,7 +173,8 @@ class VisionServer:
         # Python floats from here: the same arithmetic as on numpy scalars, at a fraction
         # of the cost per operation.
         noise = rng.standard_normal(3 * n + 2).tolist()
-        misses = ((rng.random(n + 1) < p.detection_miss).tolist() if p.detection_miss
+        miss = p.detection_miss
+        misses = ([u < miss for u in rng.random(n + 1).tolist()] if miss
                   else [False] * (n + 1))
         position_noise, heading_noise, two_pi = p.position_noise, p.heading_noise, 2 * math.pi
         rows = np.asarray(poses).tolist()

@@ -33,10 +33,8 @@ from ubot_env import drivetrain as dt_
 from ubot_env import space_snapshot
 from ubot_env.field import add_field
 from ubot_env.params import RobotParams, WorldParams
+from ubot_env.plant_port import PlantPort
 
-_INF = math.inf
-_PI = math.pi
-_TWO_PI = 2 * math.pi
 ROBOT_COLLISION = 10
 BALL_COLLISION = 11
 
@@ -188,8 +186,8 @@ class World:
         self._ball_c = dt_.ball_constants(bp)
         self._wheel_s = np.zeros((n, 3, dt_.N_WHEEL_STATE))
         self._robot_s = np.zeros((n, dt_.N_ROBOT_STATE))
-        self.duties = np.zeros((n, 3))  # signed PWM duty per wheel, held until changed
-        self.dribbler = np.zeros(n)  # dribbler duty 0..1
+        self._duties = np.zeros((n, 3))  # signed PWM duty per wheel, held until changed
+        self._dribbler = np.zeros(n)  # dribbler duty 0..1
         self._encoders = np.zeros((n, 3), dtype=np.int64)
         self._forces = np.zeros((n + 1, 3))
         # drivetrain.read_out's results, current with the bodies: true poses, ball sensors.
@@ -243,12 +241,9 @@ class World:
         )
         self._read_out()
         # Item access without numpy's scalar machinery, for the per-robot accessors; the
-        # firmware sets duties and reads encoders once a period.
+        # firmware sets duties and reads encoders once a period (through the port).
         self._cells = memoryview(self._bodies)
-        self._encoder_cells = memoryview(self._encoders)
-        self._duty_cells = memoryview(self.duties)
-        self._dribbler_cells = memoryview(self.dribbler)
-        self._sensed_cells = memoryview(self._sensed)
+        self._port = PlantPort(self._duties, self._dribbler, self._encoders, self._sensed)
         self._rows: tuple | None = None  # native_rows' cache
         # What step() works with, in one tuple: one unpack beats a dozen attribute reads
         # when the arena steps one substep at a time.
@@ -265,9 +260,8 @@ class World:
     # collision index is built afresh, and may visit contacts in another order than the
     # index the original grew step by step.
     _PHYSICS = ("space", "field_shapes", "_robot_bodies", "_ball_body")
-    _DERIVED = ("_force_buffer", "_read_buffer", "_native", "_bodies", "_cells",
-                "_encoder_cells", "_duty_cells", "_dribbler_cells", "_sensed_cells", "_stepping",
-                "_rows")
+    _DERIVED = ("_force_buffer", "_read_buffer", "_native", "_bodies", "_cells", "_port",
+                "_stepping", "_rows")
 
     def __getstate__(self) -> dict:
         snapshot = space_snapshot.take(self.space, [getattr(self, k) for k in self._PHYSICS[1:]])
@@ -325,7 +319,7 @@ class World:
         else:
             # The same, a call at a time, with pymunk's own Space.step.
             bodies, layout, nr, wc, rc, bc, ws, rs, forces, enc, dt, travel, _ = self._stepping
-            duties, dribbler = self.duties, self.dribbler
+            duties, dribbler = self._duties, self._dribbler
             space, fbuf, rbuf = self.space, self._force_buffer, self._read_buffer
             kernel, cv = dt_.plant_substep, int(layout[2])
             for _ in range(n):
@@ -350,15 +344,15 @@ class World:
         and so does ``ubot_env.lockstep``, which steps many worlds in one call and then
         calls :meth:`stepped` on each."""
         rows = self._rows
-        if rows is None or rows[2] is not self.duties or rows[3] is not self.dribbler:
+        if rows is None or rows[2] is not self._duties or rows[3] is not self._dribbler:
             bodies, layout, nr, wc, rc, bc, ws, rs, forces, enc, dt, travel, table = \
                 self._stepping
             if table is None:  # pragma: no cover - a pymunk without the cffi internals
                 return None
-            row = dt_.many_row((bodies, layout, self.duties, self.dribbler, wc, rc, bc, ws, rs,
-                                forces, enc, table, self._poses, self._sensed), nr)
-            rows = self._rows = (row.reshape(1, -1), np.array([[dt, travel]]), self.duties,
-                                 self.dribbler)
+            row = dt_.many_row((bodies, layout, self._duties, self._dribbler, wc, rc, bc, ws,
+                                rs, forces, enc, table, self._poses, self._sensed), nr)
+            rows = self._rows = (row.reshape(1, -1), np.array([[dt, travel]]), self._duties,
+                                 self._dribbler)
         return rows if self._native.quiet() else None
 
     def stepped(self, substeps: int) -> None:
@@ -368,25 +362,41 @@ class World:
         self._time_ms = self._substeps * self._substep_ms
 
     # --- actuators --------------------------------------------------------------------------
+    # duties and dribbler are the arrays the plant reads; replacing one (world.duties = a)
+    # re-seats the port and the compiled step's rows on it.
+    @property
+    def duties(self) -> np.ndarray:
+        """Signed PWM duty per wheel, (n, 3), held until changed."""
+        return self._duties
+
+    @duties.setter
+    def duties(self, value: np.ndarray) -> None:
+        self._duties = value
+        self._port = PlantPort(value, self._dribbler, self._encoders, self._sensed)
+
+    @property
+    def dribbler(self) -> np.ndarray:
+        """Dribbler duty per robot, 0..1."""
+        return self._dribbler
+
+    @dribbler.setter
+    def dribbler(self, value: np.ndarray) -> None:
+        self._dribbler = value
+        self._port = PlantPort(self._duties, value, self._encoders, self._sensed)
+
+    @property
+    def port(self) -> PlantPort:
+        """What a HAL reads and writes a period at a time (``ubot_env.sim_hal``); the same
+        accessors as below, compiled."""
+        return self._port
+
     def set_duties(self, robot: int, d1: float, d2: float, d3: float) -> None:
         """Set a robot's three motor duties (clipped to [−1, 1] by the drive)."""
-        if not (-_INF < d1 < _INF and -_INF < d2 < _INF and -_INF < d3 < _INF):
-            raise ValueError(f"robot {robot}: motor duties must be finite (got {d1}, {d2}, {d3})")
-        cells = self._duty_cells
-        if cells.obj is not self.duties:  # the array was replaced: follow it
-            cells = self._duty_cells = memoryview(self.duties)
-        cells[robot, 0] = d1
-        cells[robot, 1] = d2
-        cells[robot, 2] = d3
+        self._port.set_duties(robot, d1, d2, d3)
 
     def set_dribbler(self, robot: int, duty: float) -> None:
         """Set a robot's dribbler duty (clipped to [0, 1] by the drive)."""
-        if not -_INF < duty < _INF:
-            raise ValueError(f"robot {robot}: dribbler duty must be finite (got {duty})")
-        cells = self._dribbler_cells
-        if cells.obj is not self.dribbler:  # the array was replaced: follow it
-            cells = self._dribbler_cells = memoryview(self.dribbler)
-        cells[robot] = duty
+        self._port.set_dribbler(robot, duty)
 
     def fire_kicker(self, robot: int, level: int) -> bool:
         """Pulse the solenoid at ``level`` (1..9). Returns whether it fired (charged).
@@ -427,13 +437,12 @@ class World:
     # more than the arithmetic.
     def encoder_counts(self, robot: int) -> tuple[int, int, int]:
         """Integer quadrature counts per wheel since start (unbounded; a HAL wraps them)."""
-        e = self._encoder_cells
-        return e[robot, 0], e[robot, 1], e[robot, 2]
+        return self._port.encoder_counts(robot)
 
     def ball_sensor(self, robot: int) -> bool:
         """Whether the break-beam in the mouth sees the ball (``drivetrain.read_out``'s
         reading, made with every new state of the bodies)."""
-        return self._sensed_cells[robot] != 0.0
+        return self._port.ball_sensor(robot)
 
     def _mouth(self, robot: int) -> tuple[float, float]:
         """The ball relative to a robot's face: (surface gap m, lateral offset m).

@@ -201,3 +201,20 @@ def test_the_sensors_use_the_kernels_mouth_arithmetic():
         expected = drivetrain.mouth_coordinates(*world._pose_raw(0), *world.ball_state()[:2],
                                                 rp.front_offset, radius)
         assert world._mouth(0) == expected
+
+
+def test_the_port_reads_and_writes_the_worlds_own_arrays_and_follows_a_replaced_one():
+    world = World(robots=2)
+    world.set_duties(1, 0.25, -0.5, 1.0)
+    world.port.set_dribbler(0, 0.75)
+    assert world.duties[1].tolist() == [0.25, -0.5, 1.0] and world.dribbler[0] == 0.75
+    world._encoders[1] = (7, -8, 9)
+    assert world.encoder_counts(1) == world.port.encoder_counts(1) == (7, -8, 9)
+    replaced = np.zeros((2, 3))
+    world.duties = replaced
+    world.set_duties(0, 0.5, 0.5, 0.5)
+    assert world.duties is replaced and replaced[0].tolist() == [0.5, 0.5, 0.5]
+    with pytest.raises(ValueError, match="motor duties must be finite"):
+        world.set_duties(0, math.nan, 0.0, 0.0)
+    with pytest.raises(ValueError, match="C-contiguous"):
+        world.duties = np.zeros((3, 2)).T

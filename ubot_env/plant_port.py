@@ -1,0 +1,70 @@
+"""A world's arrays as its robots' hardware reads and writes them, in compiled code.
+
+The firmware sets its motor and dribbler duties and reads its encoders and ball sensor
+once a period through the HAL (``ubot_env.sim_hal``), four robots at a time: a few
+numbers each, where an interpreted call into ``World`` cost more than the work. A
+``PlantPort`` holds item views of the world's arrays and does that work; ``World``'s own
+accessors call it too, so each rule is written once. mypyc compiles this module
+(``ubot_compiled.build``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Final
+
+import numpy as np
+
+_INF: Final = math.inf
+
+
+def _flat(array: np.ndarray) -> Any:
+    """A one-dimensional memoryview of a C-contiguous array's items, row after row (an
+    item index is far cheaper than a tuple index). Any: typeshed's memoryview holds ints."""
+    if not array.flags.c_contiguous:
+        raise ValueError("PlantPort: the world's arrays must be C-contiguous")
+    cells: Any = memoryview(array.reshape(-1))  # type: ignore[arg-type]  # a view, not a copy
+    return cells
+
+
+class PlantPort:
+    """Item views of a world's ``duties`` (n, 3), ``dribbler`` (n,), encoder counts (n, 3)
+    and ball sensors (n,: 1.0 sees the ball): the arrays themselves, not copies."""
+
+    __slots__ = ("duties", "dribbler", "_duty_cells", "_dribbler_cells", "_encoder_cells",
+                 "_sensed_cells")
+
+    def __init__(self, duties: np.ndarray, dribbler: np.ndarray, encoders: np.ndarray,
+                 sensed: np.ndarray) -> None:
+        self.duties = duties
+        self.dribbler = dribbler
+        self._duty_cells = _flat(duties)
+        self._dribbler_cells = _flat(dribbler)
+        self._encoder_cells = _flat(encoders)
+        self._sensed_cells = _flat(sensed)
+
+    def set_duties(self, robot: int, d1: float, d2: float, d3: float) -> None:
+        """Set a robot's three motor duties (clipped to [−1, 1] by the drive)."""
+        if not (-_INF < d1 < _INF and -_INF < d2 < _INF and -_INF < d3 < _INF):
+            raise ValueError(f"robot {robot}: motor duties must be finite (got {d1}, {d2}, {d3})")
+        cells = self._duty_cells
+        k = 3 * robot
+        cells[k] = d1
+        cells[k + 1] = d2
+        cells[k + 2] = d3
+
+    def set_dribbler(self, robot: int, duty: float) -> None:
+        """Set a robot's dribbler duty (clipped to [0, 1] by the drive)."""
+        if not -_INF < duty < _INF:
+            raise ValueError(f"robot {robot}: dribbler duty must be finite (got {duty})")
+        self._dribbler_cells[robot] = duty
+
+    def encoder_counts(self, robot: int) -> tuple[int, int, int]:
+        """Integer quadrature counts per wheel since start (unbounded; a HAL wraps them)."""
+        e = self._encoder_cells
+        k = 3 * robot
+        return e[k], e[k + 1], e[k + 2]
+
+    def ball_sensor(self, robot: int) -> bool:
+        """Whether the break-beam in the mouth sees the ball (as last read out)."""
+        return self._sensed_cells[robot] != 0.0
