@@ -313,8 +313,10 @@ class World:
     def step(self, substeps: int | None = None) -> None:
         """Advance by ``substeps`` physics substeps (default: one 20 ms tick)."""
         n = self.substeps_per_tick if substeps is None else substeps
-        rows = self.native_rows()
-        if rows is not None:
+        rows = self._rows  # native_rows(), without its call: the arena steps one at a time
+        if rows is None:
+            rows = self._make_rows()
+        if rows is not None and self._native.quiet():
             dt_.run_substeps_many(n, rows[0], rows[1])
         else:
             # The same, a call at a time, with pymunk's own Space.step.
@@ -333,7 +335,8 @@ class World:
                     rbuf.clear()
                     batch.get_space_bodies(space, _READ_FIELDS, rbuf)
             self._read_out()
-        self.stepped(n)
+        self._substeps += n  # stepped(n)
+        self._time_ms = self._substeps * self._substep_ms
 
     def native_rows(self) -> tuple | None:
         """This world as ``drivetrain.run_substeps_many`` takes it, for the compiled path:
@@ -344,16 +347,22 @@ class World:
         and so does ``ubot_env.lockstep``, which steps many worlds in one call and then
         calls :meth:`stepped` on each."""
         rows = self._rows
-        if rows is None or rows[2] is not self._duties or rows[3] is not self._dribbler:
-            bodies, layout, nr, wc, rc, bc, ws, rs, forces, enc, dt, travel, table = \
-                self._stepping
-            if table is None:  # pragma: no cover - a pymunk without the cffi internals
+        if rows is None:
+            rows = self._make_rows()
+            if rows is None:  # pragma: no cover - a pymunk without the cffi internals
                 return None
-            row = dt_.many_row((bodies, layout, self._duties, self._dribbler, wc, rc, bc, ws,
-                                rs, forces, enc, table, self._poses, self._sensed), nr)
-            rows = self._rows = (row.reshape(1, -1), np.array([[dt, travel]]), self._duties,
-                                 self._dribbler)
         return rows if self._native.quiet() else None
+
+    def _make_rows(self) -> tuple | None:
+        """native_rows' cache, made afresh (None without pymunk's cffi internals)."""
+        bodies, layout, nr, wc, rc, bc, ws, rs, forces, enc, dt, travel, table = self._stepping
+        if table is None:  # pragma: no cover - a pymunk without the cffi internals
+            return None
+        row = dt_.many_row((bodies, layout, self._duties, self._dribbler, wc, rc, bc, ws, rs,
+                            forces, enc, table, self._poses, self._sensed), nr)
+        self._rows = (row.reshape(1, -1), np.array([[dt, travel]]), self._duties,
+                      self._dribbler)
+        return self._rows
 
     def stepped(self, substeps: int) -> None:
         """Count ``substeps`` more substeps of the clock (``step`` does; so does whoever
@@ -373,6 +382,7 @@ class World:
     def duties(self, value: np.ndarray) -> None:
         self._duties = value
         self._port = PlantPort(value, self._dribbler, self._encoders, self._sensed)
+        self._rows = None  # the compiled step's row points at the old array
 
     @property
     def dribbler(self) -> np.ndarray:
@@ -383,6 +393,7 @@ class World:
     def dribbler(self, value: np.ndarray) -> None:
         self._dribbler = value
         self._port = PlantPort(self._duties, value, self._encoders, self._sensed)
+        self._rows = None
 
     @property
     def port(self) -> PlantPort:
