@@ -65,4 +65,4 @@ class SimHal:
         return rx.receive(now_us)
 
     def link_write(self, data: bytes) -> None:
-        self._to_server.send(self.world.time_ms * 1000, data)
+        self._to_server.send(self.world._time_ms * 1000, data)
