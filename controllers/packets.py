@@ -236,6 +236,14 @@ def _digit(kind: str, name: str, value: Value, top: int) -> int:
 
 _COMMAND_FORMAT: Final = b"$%+05d%+05d%+04d%+05d%+05d%+04d%03d%d%d%d%d."
 
+# Each field's bytes for every value it can take, formatted once: the fast paths join
+# them instead of formatting eleven numbers per packet (the same bytes; a test checks
+# every entry against the format).
+_MM_FIELD: tuple[bytes, ...] = tuple(b"%+05d" % v for v in range(-MAX_MM, MAX_MM + 1))
+_DEG_FIELD: tuple[bytes, ...] = tuple(b"%+04d" % v for v in range(-MAX_DEG, MAX_DEG + 1))
+_AGE_FIELD: tuple[bytes, ...] = tuple(b"%03d" % v for v in range(MAX_AGE_MS + 1))
+_DIGIT_FIELD: tuple[bytes, ...] = tuple(b"%d" % v for v in range(10))
+
 
 def encode_command(cmd: CommandPacket) -> bytes:
     """CommandPacket -> its 37 bytes; raises PacketError for a value it cannot send."""
@@ -282,8 +290,11 @@ def encode_command_fields(target_x: Value, target_y: Value, target_theta: Value,
                     and -MAX_MM <= vy <= MAX_MM and 0.0 <= age < MAX_AGE_MS + 0.5
                     and 0 <= kick_force <= 9 and 0 <= kick_command <= KICK_ON_BALL
                     and 0 <= dribbler <= 9 and 0 <= validity <= 7):
-                return _COMMAND_FORMAT % (tx, ty, tth, vx, vy, vth, int(age + 0.5), kick_force,
-                                          kick_command, dribbler, validity)
+                mm, deg, digit = _MM_FIELD, _DEG_FIELD, _DIGIT_FIELD
+                return b"".join((b"$", mm[tx + MAX_MM], mm[ty + MAX_MM], deg[tth + MAX_DEG],
+                                 mm[vx + MAX_MM], mm[vy + MAX_MM], deg[vth + MAX_DEG],
+                                 _AGE_FIELD[int(age + 0.5)], digit[kick_force],
+                                 digit[kick_command], digit[dribbler], digit[validity], b"."))
     return _encode_command_checked(CommandPacket(
         target_x, target_y, target_theta, vision_x, vision_y, vision_theta, vision_age,
         kick_force, kick_command, dribbler, validity))
@@ -347,8 +358,11 @@ def encode_status_fields(target_x: Value, target_y: Value, target_theta: Value, 
                     and -MAX_MM <= px <= MAX_MM and -MAX_MM <= py <= MAX_MM
                     and 0 <= kick_force <= 9 and 0 <= kick_command <= KICK_ON_BALL
                     and 0 <= dribbler <= 9):
-                return _STATUS_FORMAT % (tx, ty, tth, px, py, th, kick_force,
-                                         kick_command + 4 * possession, dribbler)
+                mm, deg, digit = _MM_FIELD, _DEG_FIELD, _DIGIT_FIELD
+                return b"".join((b"#", mm[tx + MAX_MM], mm[ty + MAX_MM], deg[tth + MAX_DEG],
+                                 mm[px + MAX_MM], mm[py + MAX_MM], deg[th + MAX_DEG],
+                                 digit[kick_force], digit[kick_command + 4 * possession],
+                                 digit[dribbler], b"."))
     return _encode_status_checked(StatusPacket(target_x, target_y, target_theta, x, y, theta,
                                                kick_force, kick_command, possession, dribbler))
 

@@ -219,3 +219,20 @@ def test_encode_statuses_fast_path_gives_the_checked_paths_bytes_or_error(
         except PacketError as error:
             return (str(error), error.reason)
     assert outcome(encode_status) == outcome(_encode_status_checked)
+
+
+def test_the_fast_paths_field_tables_give_the_checked_paths_bytes_for_every_value() -> None:
+    """The fast paths join preformatted fields: every millimetre, degree, age and digit
+    they can send gives the checked path's bytes."""
+    for mm in range(-9999, 10000):
+        m = mm / 1000.0
+        status = StatusPacket(m, -m, 0.0, m, -m, 0.0, mm % 10, mm % 3, mm % 2 == 0, 9 - mm % 10)
+        assert encode_status(status) == _encode_status_checked(status)
+    for degrees in range(-180, 181):
+        a = math.radians(degrees)
+        cmd = CommandPacket(0.0, 0.0, a, 0.0, 0.0, -a, (degrees + 180) / 1000.0,
+                            degrees % 10, degrees % 3, degrees % 10, degrees % 8)
+        assert encode_command(cmd) == _encode_command_checked(cmd)
+    for ms in range(1000):
+        cmd = CommandPacket(vision_age=ms / 1000.0, validity=7)
+        assert encode_command(cmd) == _encode_command_checked(cmd)
