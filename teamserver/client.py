@@ -163,7 +163,7 @@ class RobotClient:
     @property
     def ball_pending(self) -> bool:
         """Whether the robot has yet to echo the current ball-handling intent."""
-        return self.ball is not self._ball_acked and self.ball != self._ball_acked
+        return not _same_intent(self.ball, self._ball_acked)
 
     @property
     def possession(self) -> bool:
@@ -231,7 +231,7 @@ class RobotClient:
         sent = self._ball_sent_ms
         acked = self._ball_acked
         # Resend only after a round trip's wait, so one kick is never sent twice.
-        if (intent is not acked and intent != acked
+        if (not _same_intent(intent, acked)
                 and (sent is None or now_ms >= sent + BALL_RESEND_MS)):
             if sent is not None:
                 self.counters.ball_resends += 1
@@ -241,6 +241,13 @@ class RobotClient:
             self._ball_sent_ms = now_ms
         return encode_command_fields(tx, ty, tth, vx, vy, vth, vision_age, kick_force,
                                      kick_command, dribbler, validity)
+
+
+def _same_intent(a: BallIntent, b: BallIntent) -> bool:
+    """``a == b`` (BallIntent's dataclass equality, field by field) without its
+    interpreted ``__eq__``: the client compares intents at every command."""
+    return a is b or (a.kick_force == b.kick_force and a.kick_command == b.kick_command
+                      and a.dribbler == b.dribbler)
 
 
 def apply_command(client: RobotClient, team: str, command: TeamCommand, relative: bool,
@@ -270,8 +277,10 @@ def apply_command(client: RobotClient, team: str, command: TeamCommand, relative
         if not (intent.kick_command == KICK_NOW and client.ball_pending):
             client.set_ball(dribbler=dribbler, kick_force=command.kick_force, kick="now")
     else:
-        want = BallIntent(command.kick_force, KICK_ON_BALL, dribbler)
-        if intent != want:
+        # intent != BallIntent(command.kick_force, KICK_ON_BALL, dribbler), without building
+        # one (a force BallIntent refuses goes to set_ball, which raises as it did)
+        if not (isinstance(command.kick_force, int) and intent.kick_force == command.kick_force
+                and intent.kick_command == KICK_ON_BALL and intent.dribbler == dribbler):
             client.set_ball(dribbler=dribbler, kick_force=command.kick_force, kick="on_ball")
             return False
         if saw_ball and not client.possession and not client.ball_pending:

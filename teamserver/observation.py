@@ -382,9 +382,9 @@ class ActionCodec:
     def decode(self, action: np.ndarray) -> TeamCommand:
         # Each value clipped to [−1, 1] as np.clip does (−0.0 stays −0.0), on Python floats:
         # for six numbers, numpy's call costs more than the comparisons.
-        x, y, theta, k, force, dribbler = (
+        x, y, theta, k, force, dribbler = [  # a list: a generator resumes once per value
             -1.0 if v < -1.0 else 1.0 if v > 1.0 else float(v)
-            for v in np.asarray(action, dtype=np.float64).tolist())
+            for v in np.asarray(action, dtype=np.float64).tolist()]
         kick = KICK_CHOICES[0 if k < -1 / 3 else 1 if k < 1 / 3 else 2]
         return TeamCommand(x * self.scale_x, y * self.scale_y, theta * math.pi, kick,
                            int(round(1 + (force + 1) * 4)), dribbler > 0)

@@ -65,24 +65,25 @@ class ArenaClient(Protocol):
 class LinkEnd:
     """The team server's end of one robot's link, as a ``team_server.Transport``.
 
-    Like ``SimHal`` it reads the world's clock without the ``time_ms`` property's call:
-    the client calls these for every command and status packet."""
+    Like ``SimHal`` it reads the world's clock from its compiled ``PlantClock``: the
+    client calls these for every command and status packet."""
 
-    __slots__ = ("_to_robot", "_to_server", "_world")
+    __slots__ = ("_to_robot", "_to_server", "_world", "_clock")
 
     def __init__(self, link: BluetoothLink, world: World) -> None:
         self._to_robot = link.to_robot
         self._to_server = link.to_server
         self._world = world
+        self._clock = world.clock
 
     def write(self, data: bytes) -> None:
-        self._to_robot.send(self._world._time_ms * 1000, data)
+        self._to_robot.send(self._clock.time_ms * 1000, data)
 
     def read(self) -> bytes:
-        return self._to_server.receive(self._world._time_ms * 1000)
+        return self._to_server.receive(self._clock.time_ms * 1000)
 
     def ready(self) -> bool:
-        return self._to_robot.idle_at_us(self._world._time_ms * 1000)
+        return self._to_robot.idle_at_us(self._clock.time_ms * 1000)
 
 
 @mypyc_attr(serializable=True)  # pickles without calling __init__

@@ -14,6 +14,7 @@ import math
 from typing import Any, Final
 
 import numpy as np
+from mypy_extensions import mypyc_attr
 
 _INF: Final = math.inf
 
@@ -68,3 +69,15 @@ class PlantPort:
     def ball_sensor(self, robot: int) -> bool:
         """Whether the break-beam in the mouth sees the ball (as last read out)."""
         return self._sensed_cells[robot] != 0.0
+
+
+@mypyc_attr(serializable=True)  # pickles without calling __init__
+class PlantClock:
+    """A world's clock (ms since its start, whole substeps), as compiled code reads it:
+    every robot's HAL and link end reads it at every tick. ``World`` keeps it current; the
+    world and the readers share one object (a pickle or deep copy of them together, too)."""
+
+    __slots__ = ("time_ms",)
+
+    def __init__(self, time_ms: int = 0) -> None:
+        self.time_ms = time_ms

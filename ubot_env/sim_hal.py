@@ -23,7 +23,7 @@ CLOCK_MASK: Final = 0xFFFFFFFF  # HAL_GetTick() is a uint32
 class SimHal:
     """Implements ``controllers.hal.Hal`` for robot ``robot`` of ``world``."""
 
-    __slots__ = ("world", "robot", "link", "boot_ms", "_to_robot", "_to_server")
+    __slots__ = ("world", "robot", "link", "boot_ms", "_to_robot", "_to_server", "_clock")
 
     def __init__(self, world: World, robot: int, link: BluetoothLink, boot_ms: int) -> None:
         self.world = world
@@ -32,11 +32,12 @@ class SimHal:
         self.boot_ms = boot_ms  # world time at which this robot powered up
         self._to_robot = link.to_robot
         self._to_server = link.to_server
+        self._clock = world.clock
 
     # millis and link_read run at every tick of every robot, so they read the world's
-    # clock without the time_ms property's call.
+    # clock from its compiled PlantClock, not from the world's attributes.
     def millis(self) -> int:
-        return (self.world._time_ms - self.boot_ms) & CLOCK_MASK
+        return (self._clock.time_ms - self.boot_ms) & CLOCK_MASK
 
     # The world's port (World.port), looked up at each call: a world that replaces its
     # duty arrays gives itself a new one.
@@ -58,11 +59,11 @@ class SimHal:
 
     def link_read(self) -> bytes:
         # Most ticks find nothing: check before calling receive.
-        now_us = self.world._time_ms * 1000
+        now_us = self._clock.time_ms * 1000
         rx = self._to_robot
         if rx.next_arrival_us > now_us:
             return b""
         return rx.receive(now_us)
 
     def link_write(self, data: bytes) -> None:
-        self._to_server.send(self.world._time_ms * 1000, data)
+        self._to_server.send(self._clock.time_ms * 1000, data)

@@ -33,7 +33,7 @@ from ubot_env import drivetrain as dt_
 from ubot_env import space_snapshot
 from ubot_env.field import add_field
 from ubot_env.params import RobotParams, WorldParams
-from ubot_env.plant_port import PlantPort
+from ubot_env.plant_port import PlantClock, PlantPort
 
 ROBOT_COLLISION = 10
 BALL_COLLISION = 11
@@ -204,6 +204,7 @@ class World:
         self._substeps = 0
         self._substep_ms = timing.substep_ms
         self._time_ms = 0  # kept beside the substep count: every HAL call reads it
+        self._clock = PlantClock()  # the same, for compiled readers (SimHal, LinkEnd)
 
         layout = batch.get_body_layout(_READ_FIELDS)
         self._stride = layout.float_stride
@@ -336,7 +337,7 @@ class World:
                     batch.get_space_bodies(space, _READ_FIELDS, rbuf)
             self._read_out()
         self._substeps += n  # stepped(n)
-        self._time_ms = self._substeps * self._substep_ms
+        self._clock.time_ms = self._time_ms = self._substeps * self._substep_ms
 
     def native_rows(self) -> tuple | None:
         """This world as ``drivetrain.run_substeps_many`` takes it, for the compiled path:
@@ -368,7 +369,7 @@ class World:
         """Count ``substeps`` more substeps of the clock (``step`` does; so does whoever
         stepped this world's arrays from :meth:`native_rows` itself)."""
         self._substeps += substeps
-        self._time_ms = self._substeps * self._substep_ms
+        self._clock.time_ms = self._time_ms = self._substeps * self._substep_ms
 
     # --- actuators --------------------------------------------------------------------------
     # duties and dribbler are the arrays the plant reads; replacing one (world.duties = a)
@@ -394,6 +395,11 @@ class World:
         self._dribbler = value
         self._port = PlantPort(self._duties, value, self._encoders, self._sensed)
         self._rows = None
+
+    @property
+    def clock(self) -> PlantClock:
+        """The clock compiled readers share (``clock.time_ms`` is ``time_ms``)."""
+        return self._clock
 
     @property
     def port(self) -> PlantPort:

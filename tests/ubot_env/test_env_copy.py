@@ -109,3 +109,19 @@ def test_rich_infos_stay_the_default_and_a_bad_format_is_refused() -> None:
     assert env.rich_infos is infos
     with pytest.raises(ParameterError, match="info_format"):
         parallel_env(info_format="nested")
+
+
+def test_a_copied_arena_shares_one_clock_between_its_world_and_its_hals_and_links():
+    """The HALs and link ends read the world's PlantClock: a copy's must be its own world's,
+    or its firmwares would read the original's time."""
+    from ubot_env.arena import Arena
+
+    arena = Arena(2)
+    arena.step(7)
+    for twin in (copy.deepcopy(arena), pickle.loads(pickle.dumps(arena))):
+        clock = twin.world.clock
+        assert clock is not arena.world.clock and clock.time_ms == arena.world.time_ms
+        assert all(hal._clock is clock for hal in twin.hals)
+        assert all(client.transport._clock is clock for client in twin.clients)
+        twin.step(3)
+        assert clock.time_ms == twin.world.time_ms == arena.world.time_ms + 6
