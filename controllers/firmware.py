@@ -83,7 +83,7 @@ class Firmware:
     __slots__ = (
         "_hal", "_config", "_period_s", "_age_offset_ms", "_scheduler", "_meter", "_odometry",
         "_log", "_position", "_wheel_pids", "_pids", "_ball", "_parser", "_tuning",
-        "_pending_vision", "_inbox", "_link_read", "_millis", "_scheduler_tick", "_x", "_y",
+        "_pending_vision", "_inbox", "_link_read", "_millis", "_x", "_y",
         "_theta", "_target_x", "_target_y", "_target_theta", "_commanded", "_target_commanded",
         "_sp1", "_sp2", "_sp3", "_duties", "_position_ms", "_wheel_ms", "_watchdog_ms",
         "_last_command_ms", "_stopped", "_watchdog_trips", "_reckoned_ms",
@@ -128,10 +128,9 @@ class Firmware:
         self._stopped = False  # the watchdog has stopped the motors
         self._watchdog_trips = 0
         self._scheduler = Scheduler(self._task_table(), cfg.timing.tick_ms)
-        # Bound once: tick() runs at every tick.
+        # Bound once: tick() runs at every tick (the scheduler's tick is a native call).
         self._link_read = hal.link_read
         self._millis = hal.millis
-        self._scheduler_tick = self._scheduler.tick
 
     def _task_table(self) -> tuple[Task, ...]:
         """Sec. 3: the eight tasks in the paper's order, each once per period."""
@@ -161,7 +160,7 @@ class Firmware:
         data = self._link_read()
         if data:
             self._receive(data)
-        self._scheduler_tick(self._millis())
+        self._scheduler.tick(self._millis())
 
     # --- read-only views ------------------------------------------------------------------
 

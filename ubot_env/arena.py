@@ -212,9 +212,9 @@ class Arena:
         """What ``step`` calls, worked out once per episode rather than once per call."""
         self._client_links = list(zip(self.clients, (link.to_server for link in self.links),
                                       strict=True))
-        self._firmware_ticks = [(fw.tick, boot, tick) for fw, boot, tick
+        self._firmware_ticks = [(fw, boot, tick) for fw, boot, tick
                                 in zip(self.firmwares, self.boot_ms, self._tick_ms, strict=True)]
-        self._ticks = [tick for tick, _, _ in self._firmware_ticks]
+        self._ticks = list(self.firmwares)  # Firmware.tick called natively once compiled
         # From this time on, with every firmware ticking at every substep, all tick.
         self._all_booted_ms = (max(self.boot_ms, default=0) if self._tick_every_substep
                                else NEVER_MS)
@@ -266,13 +266,13 @@ class Arena:
             if now >= client.next_command_ms or now_us >= from_robot.next_arrival_us:
                 client.update(now)
         if now >= self._all_booted_ms:
-            for tick in self._ticks:
-                tick()
+            for firmware in self._ticks:
+                firmware.tick()
         else:
-            for tick, boot, every in self._firmware_ticks:
+            for firmware, boot, every in self._firmware_ticks:
                 since = now - boot
                 if since >= 0 and since % every == 0:
-                    tick()
+                    firmware.tick()
         if now >= vision.next_capture_ms:
             vision.capture(now, self.true_poses(), world.ball_state()[:2])
 
