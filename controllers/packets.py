@@ -207,8 +207,18 @@ def _half_away(value: float) -> int:
     return int(value + 0.5) if value >= 0.0 else -int(0.5 - value)
 
 
+def _finite(value: Value) -> bool:
+    """An int or float that is a finite float (an int beyond float's range is not)."""
+    if not isinstance(value, int | float):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
 def _mm(kind: str, name: str, metres: Value) -> int:
-    if not isinstance(metres, int | float) or not math.isfinite(metres):
+    if not _finite(metres):
         raise PacketError(f"{kind} packet: {name} = {metres!r} is not a finite number", "type")
     scaled = metres * 1000.0
     # Out of range before rounding: a huge metres value would overflow to inf here.
@@ -222,7 +232,7 @@ def _mm(kind: str, name: str, metres: Value) -> int:
 
 
 def _deg(kind: str, name: str, radians: Value) -> int:
-    if not isinstance(radians, int | float) or not math.isfinite(radians):
+    if not _finite(radians):
         raise PacketError(f"{kind} packet: {name} = {radians!r} is not a finite number", "type")
     return _half_away(wrap_angle(radians) * _DEGREES_PER_RADIAN)  # [-180, 180]: the same heading
 
@@ -234,11 +244,9 @@ def _digit(kind: str, name: str, value: Value, top: int) -> int:
     return value
 
 
-_COMMAND_FORMAT: Final = b"$%+05d%+05d%+04d%+05d%+05d%+04d%03d%d%d%d%d."
-
 # Each field's bytes for every value it can take, formatted once: the fast paths join
-# them instead of formatting eleven numbers per packet (the same bytes; a test checks
-# every entry against the format).
+# them instead of formatting eleven numbers per packet (the same bytes: a test sweeps
+# every value against the checked path).
 _MM_FIELD: tuple[bytes, ...] = tuple(b"%+05d" % v for v in range(-MAX_MM, MAX_MM + 1))
 _DEG_FIELD: tuple[bytes, ...] = tuple(b"%+04d" % v for v in range(-MAX_DEG, MAX_DEG + 1))
 _AGE_FIELD: tuple[bytes, ...] = tuple(b"%03d" % v for v in range(MAX_AGE_MS + 1))
@@ -267,25 +275,26 @@ def encode_command_fields(target_x: Value, target_y: Value, target_theta: Value,
             and _is_number(vision_age)
             and type(kick_force) is int and type(kick_command) is int
             and type(dribbler) is int and type(validity) is int):
-        # Unboxed floats once compiled (an int converts as Python's int * float does).
-        ftx: float = target_x
-        fty: float = target_y
-        ftth: float = target_theta
-        fvx: float = vision_x
-        fvy: float = vision_y
-        fvth: float = vision_theta
-        fage: float = vision_age
         try:
+            # Unboxed floats once compiled (an int converts as Python's int * float does;
+            # one beyond float's range is a TypeError there, an OverflowError below).
+            ftx: float = target_x
+            fty: float = target_y
+            ftth: float = target_theta
+            fvx: float = vision_x
+            fvy: float = vision_y
+            fvth: float = vision_theta
+            fage: float = vision_age
             tx = _half_away(ftx * 1000.0)
             ty = _half_away(fty * 1000.0)
             tth = _half_away(wrap_angle(ftth) * _DEGREES_PER_RADIAN)
             vx = _half_away(fvx * 1000.0)
             vy = _half_away(fvy * 1000.0)
             vth = _half_away(wrap_angle(fvth) * _DEGREES_PER_RADIAN)
-        except (ValueError, OverflowError):  # nan or inf
+            age = fage * 1000.0
+        except (TypeError, ValueError, OverflowError):  # nan, inf, an int beyond float
             pass
         else:
-            age = fage * 1000.0
             if (-MAX_MM <= tx <= MAX_MM and -MAX_MM <= ty <= MAX_MM and -MAX_MM <= vx <= MAX_MM
                     and -MAX_MM <= vy <= MAX_MM and 0.0 <= age < MAX_AGE_MS + 0.5
                     and 0 <= kick_force <= 9 and 0 <= kick_command <= KICK_ON_BALL
@@ -302,7 +311,7 @@ def encode_command_fields(target_x: Value, target_y: Value, target_theta: Value,
 
 def _encode_command_checked(cmd: Any) -> bytes:  # a CommandPacket, fields unchecked
     age = cmd.vision_age
-    if not isinstance(age, int | float) or not 0.0 <= age * 1000.0 < MAX_AGE_MS + 0.5:
+    if not _finite(age) or not 0.0 <= age * 1000.0 < MAX_AGE_MS + 0.5:
         raise PacketError(f"command packet: vision_age = {age!r} s is outside 0-0.999 s",
                           "range")
     k = "command"
@@ -315,9 +324,6 @@ def _encode_command_checked(cmd: Any) -> bytes:  # a CommandPacket, fields unche
         f"{_digit(k, 'kick_command', cmd.kick_command, KICK_ON_BALL)}"
         f"{_digit(k, 'dribbler', cmd.dribbler, 9)}{_digit(k, 'validity', cmd.validity, 7)}."
     ).encode("ascii")
-
-
-_STATUS_FORMAT: Final = b"#%+05d%+05d%+04d%+05d%+05d%+04d%d%d%d."  # bytes % beats f-string + encode
 
 
 def encode_status(status: StatusPacket) -> bytes:
@@ -338,20 +344,20 @@ def encode_status_fields(target_x: Value, target_y: Value, target_theta: Value, 
             and _is_number(x) and _is_number(y) and _is_number(theta)
             and type(kick_force) is int and type(kick_command) is int
             and type(dribbler) is int and type(possession) is bool):
-        ftx: float = target_x
-        fty: float = target_y
-        ftth: float = target_theta
-        fx: float = x
-        fy: float = y
-        fth: float = theta
         try:
+            ftx: float = target_x
+            fty: float = target_y
+            ftth: float = target_theta
+            fx: float = x
+            fy: float = y
+            fth: float = theta
             tx = _half_away(ftx * 1000.0)
             ty = _half_away(fty * 1000.0)
             tth = _half_away(wrap_angle(ftth) * _DEGREES_PER_RADIAN)
             px = _half_away(fx * 1000.0)
             py = _half_away(fy * 1000.0)
             th = _half_away(wrap_angle(fth) * _DEGREES_PER_RADIAN)
-        except (ValueError, OverflowError):  # nan or inf
+        except (TypeError, ValueError, OverflowError):  # nan, inf, an int beyond float
             pass
         else:
             if (-MAX_MM <= tx <= MAX_MM and -MAX_MM <= ty <= MAX_MM

@@ -189,7 +189,8 @@ def test_decode_rejects_non_bytes() -> None:
 _ANY_NUMBER = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True), st.floats(-12.0, 12.0),
     st.integers(-20, 20), st.booleans(), st.floats(-1.0, 1.0).map(np.float64),
-    st.sampled_from([0.0005, -0.0005, 9.9995, -9.9995, 0.9995, 0.0004999, "1", None]))
+    st.sampled_from([0.0005, -0.0005, 9.9995, -9.9995, 0.9995, 0.0004999, "1", None,
+                     10**400, -10**400]))
 _ANY_DIGIT = st.one_of(st.integers(-1, 10), st.booleans(), st.sampled_from([2.0, np.int64(3)]))
 
 
@@ -236,3 +237,14 @@ def test_the_fast_paths_field_tables_give_the_checked_paths_bytes_for_every_valu
     for ms in range(1000):
         cmd = CommandPacket(vision_age=ms / 1000.0, validity=7)
         assert encode_command(cmd) == _encode_command_checked(cmd)
+
+
+@pytest.mark.parametrize("field", range(7))
+def test_an_integer_beyond_floats_range_is_a_packet_error_naming_it(field: int) -> None:
+    values: list = [0.0] * 7
+    values[field] = 10**400
+    with pytest.raises(PacketError, match="is (not a finite number|outside 0-0.999 s)"):
+        encode_command(CommandPacket(*values, 0, 0, 0, 7))
+    if field < 6:
+        with pytest.raises(PacketError, match="is not a finite number"):
+            encode_status(StatusPacket(*values[:6], 0, 0, False, 0))
