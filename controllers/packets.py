@@ -217,6 +217,18 @@ def _finite(value: Value) -> bool:
         return False
 
 
+def _pose_units(x: Value, y: Value, theta: Value) -> tuple[int, int, int]:
+    """A pose (m, m, rad; ints or floats) in a packet's units: mm, mm, whole degrees in
+    [-180, 180], rounded half away from zero; the fast paths' arithmetic. On unboxed floats
+    once compiled (an int converts as Python's int * float does; one beyond float's range
+    is a TypeError there, an OverflowError in plain Python); ValueError for nan."""
+    fx: float = x
+    fy: float = y
+    fth: float = theta
+    return (_half_away(fx * 1000.0), _half_away(fy * 1000.0),
+            _half_away(wrap_angle(fth) * _DEGREES_PER_RADIAN))
+
+
 def _mm(kind: str, name: str, metres: Value) -> int:
     if not _finite(metres):
         raise PacketError(f"{kind} packet: {name} = {metres!r} is not a finite number", "type")
@@ -276,21 +288,9 @@ def encode_command_fields(target_x: Value, target_y: Value, target_theta: Value,
             and type(kick_force) is int and type(kick_command) is int
             and type(dribbler) is int and type(validity) is int):
         try:
-            # Unboxed floats once compiled (an int converts as Python's int * float does;
-            # one beyond float's range is a TypeError there, an OverflowError below).
-            ftx: float = target_x
-            fty: float = target_y
-            ftth: float = target_theta
-            fvx: float = vision_x
-            fvy: float = vision_y
-            fvth: float = vision_theta
-            fage: float = vision_age
-            tx = _half_away(ftx * 1000.0)
-            ty = _half_away(fty * 1000.0)
-            tth = _half_away(wrap_angle(ftth) * _DEGREES_PER_RADIAN)
-            vx = _half_away(fvx * 1000.0)
-            vy = _half_away(fvy * 1000.0)
-            vth = _half_away(wrap_angle(fvth) * _DEGREES_PER_RADIAN)
+            tx, ty, tth = _pose_units(target_x, target_y, target_theta)
+            vx, vy, vth = _pose_units(vision_x, vision_y, vision_theta)
+            fage: float = vision_age  # unboxed, as in _pose_units
             age = fage * 1000.0
         except (TypeError, ValueError, OverflowError):  # nan, inf, an int beyond float
             pass
@@ -345,18 +345,8 @@ def encode_status_fields(target_x: Value, target_y: Value, target_theta: Value, 
             and type(kick_force) is int and type(kick_command) is int
             and type(dribbler) is int and type(possession) is bool):
         try:
-            ftx: float = target_x
-            fty: float = target_y
-            ftth: float = target_theta
-            fx: float = x
-            fy: float = y
-            fth: float = theta
-            tx = _half_away(ftx * 1000.0)
-            ty = _half_away(fty * 1000.0)
-            tth = _half_away(wrap_angle(ftth) * _DEGREES_PER_RADIAN)
-            px = _half_away(fx * 1000.0)
-            py = _half_away(fy * 1000.0)
-            th = _half_away(wrap_angle(fth) * _DEGREES_PER_RADIAN)
+            tx, ty, tth = _pose_units(target_x, target_y, target_theta)
+            px, py, th = _pose_units(x, y, theta)
         except (TypeError, ValueError, OverflowError):  # nan, inf, an int beyond float
             pass
         else:

@@ -214,7 +214,6 @@ class Arena:
                                       strict=True))
         self._firmware_ticks = [(fw, boot, tick) for fw, boot, tick
                                 in zip(self.firmwares, self.boot_ms, self._tick_ms, strict=True)]
-        self._ticks = list(self.firmwares)  # Firmware.tick called natively once compiled
         # From this time on, with every firmware ticking at every substep, all tick.
         self._all_booted_ms = (max(self.boot_ms, default=0) if self._tick_every_substep
                                else NEVER_MS)
@@ -266,7 +265,7 @@ class Arena:
             if now >= client.next_command_ms or now_us >= from_robot.next_arrival_us:
                 client.update(now)
         if now >= self._all_booted_ms:
-            for firmware in self._ticks:
+            for firmware in self.firmwares:  # Firmware.tick: a native call once compiled
                 firmware.tick()
         else:
             for firmware, boot, every in self._firmware_ticks:

@@ -32,13 +32,10 @@ class PlantPort:
     """Item views of a world's ``duties`` (n, 3), ``dribbler`` (n,), encoder counts (n, 3)
     and ball sensors (n,: 1.0 sees the ball): the arrays themselves, not copies."""
 
-    __slots__ = ("duties", "dribbler", "_duty_cells", "_dribbler_cells", "_encoder_cells",
-                 "_sensed_cells")
+    __slots__ = ("_duty_cells", "_dribbler_cells", "_encoder_cells", "_sensed_cells")
 
     def __init__(self, duties: np.ndarray, dribbler: np.ndarray, encoders: np.ndarray,
                  sensed: np.ndarray) -> None:
-        self.duties = duties
-        self.dribbler = dribbler
         self._duty_cells = _flat(duties)
         self._dribbler_cells = _flat(dribbler)
         self._encoder_cells = _flat(encoders)

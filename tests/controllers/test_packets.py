@@ -200,12 +200,15 @@ _ANY_DIGIT = st.one_of(st.integers(-1, 10), st.booleans(), st.sampled_from([2.0,
                  _ANY_DIGIT, _ANY_DIGIT, _ANY_DIGIT, _ANY_DIGIT))
 def test_encode_commands_fast_path_gives_the_checked_paths_bytes_or_error(
         cmd: CommandPacket) -> None:
-    def outcome(encode):
-        try:
-            return encode(cmd)
-        except PacketError as error:
-            return (str(error), error.reason)
-    assert outcome(encode_command) == outcome(_encode_command_checked)
+    assert _outcome(encode_command, cmd) == _outcome(_encode_command_checked, cmd)
+
+
+def _outcome(encode, packet):
+    """The bytes, or the PacketError's message and reason."""
+    try:
+        return encode(packet)
+    except PacketError as error:
+        return (str(error), error.reason)
 
 
 @settings(max_examples=500)
@@ -214,12 +217,7 @@ def test_encode_commands_fast_path_gives_the_checked_paths_bytes_or_error(
                  st.one_of(st.booleans(), st.sampled_from([0, 1, None])), _ANY_DIGIT))
 def test_encode_statuses_fast_path_gives_the_checked_paths_bytes_or_error(
         status: StatusPacket) -> None:
-    def outcome(encode):
-        try:
-            return encode(status)
-        except PacketError as error:
-            return (str(error), error.reason)
-    assert outcome(encode_status) == outcome(_encode_status_checked)
+    assert _outcome(encode_status, status) == _outcome(_encode_status_checked, status)
 
 
 def test_the_fast_paths_field_tables_give_the_checked_paths_bytes_for_every_value() -> None:

@@ -62,10 +62,11 @@ def test_every_real_dtype_converts_without_overflow(dtype) -> None:
     assert a.dtype == np.float64 and a[0] == float(top)
 
 
-@pytest.mark.skipif(np.finfo(np.longdouble).max <= np.finfo(np.float64).max,
-                    reason="this platform's long double is a float64")
 def test_a_long_double_beyond_float64_is_refused_as_non_finite() -> None:
-    big = np.longdouble(np.finfo(np.float64).max) * 4
+    # Beyond float64 where long double is wider (x86-64 Linux); where it is a float64, the
+    # product is already inf: refused either way.
+    with np.errstate(over="ignore"):
+        big = np.longdouble(np.finfo(np.float64).max) * 4
     with pytest.raises(ValueError, match="blue_0: action has non-finite values in target_x"):
         check_action("blue_0", np.array([big, 0, 0, 0, 0, 0], dtype=np.longdouble))
 
