@@ -25,8 +25,10 @@ server does not see.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import gymnasium
+import numpy as np
 import torch
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
@@ -67,39 +69,69 @@ class EgoFeatures(BaseFeaturesExtractor):
             "ball_age", "ball_vx", "ball_vy")]
 
     def forward(self, observations: torch.Tensor) -> torch.Tensor:
-        # A few whole-tensor operations, not one per object: a rollout step calls this for a
-        # handful of rows, where each torch call's overhead is what it costs.
-        o = observations[..., :OBS_SIZE] * self.scale  # SI units again
-        mx, my, c, s, age, bvx, bvy = o[..., self._own].split(1, dim=-1)  # each (..., 1)
-        age = torch.clamp(age, 0.0, BALL_ROLL_CAP_S)
-        xs, ys = o[..., self._x], o[..., self._y]  # ball (not rolled yet), mate, opponents
-        ball_x, ball_y = xs[..., :1] + bvx * age, ys[..., :1] + bvy * age
-        goal = torch.full_like(mx, self.half_length)
-        zeros = torch.zeros_like(mx)
-        px = torch.cat([ball_x, xs[..., 1:], zeros + goal, zeros - goal], dim=-1)
-        py = torch.cat([ball_y, ys[..., 1:], zeros, zeros], dim=-1)
-
-        def turned(dx: torch.Tensor, dy: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-            return c * dx + s * dy, -s * dx + c * dy  # into the robot's frame
-
-        dx, dy = px - mx, py - my
-        fx, fy = turned(dx, dy)
-        dist = torch.sqrt(dx * dx + dy * dy + 1e-9)
-        # per object: dx, dy, fx, fy, dist (OBJECTS' order)
-        objects = torch.stack([dx, dy, fx, fy, dist], dim=-1) / LENGTH_SCALE
-        gx, gy = self.half_length - ball_x, -ball_y
-        to_goal = torch.sqrt(gx * gx + gy * gy + 1e-9)
-        ux, uy = gx / to_goal, gy / to_goal
-        ufx, ufy = turned(ux, uy)
-        own_x, own_y = ball_x + self.half_length, ball_y
-        mate_x, mate_y = ball_x - px[..., 1:2], ball_y - py[..., 1:2]
-        vx, vy = turned(bvx, bvy)
-        rest = torch.cat([
-            ux, uy, ufx, ufy,
-            to_goal / LENGTH_SCALE, torch.sqrt(own_x * own_x + own_y * own_y) / LENGTH_SCALE,
-            torch.sqrt(mate_x * mate_x + mate_y * mate_y + 1e-9) / LENGTH_SCALE,
-            vx / 3.0, vy / 3.0], dim=-1)
-        return torch.cat([observations, objects.flatten(-2), rest], dim=-1)
+        return ego_features(observations, self.scale, self.half_length, self._own, self._x,
+                            self._y, TORCH)
 
 
-__all__ = ["EgoFeatures", "EGO_SIZE"]
+class ArrayOps:
+    """The few whole-array operations :func:`ego_features` needs beyond arithmetic and
+    indexing, for one array library (:data:`TORCH`, :data:`NUMPY`), along the last axis."""
+
+    def __init__(self, cat, stack, sqrt, clip, zeros_like) -> None:  # noqa: ANN001
+        self.cat, self.stack, self.sqrt, self.clip = cat, stack, sqrt, clip
+        self.zeros_like = zeros_like
+
+
+TORCH = ArrayOps(cat=lambda parts: torch.cat(parts, dim=-1),
+                 stack=lambda parts: torch.stack(parts, dim=-1), sqrt=torch.sqrt,
+                 clip=torch.clamp, zeros_like=torch.zeros_like)
+NUMPY = ArrayOps(cat=lambda parts: np.concatenate(parts, axis=-1),
+                 stack=lambda parts: np.stack(parts, axis=-1), sqrt=np.sqrt, clip=np.clip,
+                 zeros_like=np.zeros_like)
+
+
+def ego_features(observations: Any, scale: Any, half_length: float, own: list[int],
+                 x: list[int], y: list[int], ops: ArrayOps) -> Any:
+    """:class:`EgoFeatures`' output for ``observations`` (rows of the scaled observation),
+    in the array library of ``ops``: torch for the network, numpy where a match process
+    plays the policy (``agents.numpy_policy``). The two agree to the bit but for the
+    square roots, which torch's CPU kernel rounds to within a few ULPs, not exactly as
+    numpy does (about 17 % of random float32s differ in the last bit). ``own``, ``x``,
+    ``y``: where the robot's own entries and the observed objects' coordinates are
+    (``EgoFeatures``)."""
+    # A few whole-array operations, not one per object: a rollout step calls this for a
+    # handful of rows, where each call's overhead is what it costs.
+    o = observations[..., :OBS_SIZE] * scale  # SI units again
+    mine = o[..., own]
+    mx, my, c, s, age, bvx, bvy = (mine[..., k:k + 1] for k in range(7))  # each (..., 1)
+    age = ops.clip(age, 0.0, BALL_ROLL_CAP_S)
+    xs, ys = o[..., x], o[..., y]  # ball (not rolled yet), mate, opponents
+    ball_x, ball_y = xs[..., :1] + bvx * age, ys[..., :1] + bvy * age
+    zeros = ops.zeros_like(mx)
+    px = ops.cat([ball_x, xs[..., 1:], zeros + half_length, zeros - half_length])
+    py = ops.cat([ball_y, ys[..., 1:], zeros, zeros])
+
+    def turned(dx: Any, dy: Any) -> tuple[Any, Any]:
+        return c * dx + s * dy, -s * dx + c * dy  # into the robot's frame
+
+    dx, dy = px - mx, py - my
+    fx, fy = turned(dx, dy)
+    dist = ops.sqrt(dx * dx + dy * dy + 1e-9)
+    # per object: dx, dy, fx, fy, dist (OBJECTS' order)
+    objects = ops.stack([dx, dy, fx, fy, dist]) / LENGTH_SCALE
+    gx, gy = half_length - ball_x, -ball_y
+    to_goal = ops.sqrt(gx * gx + gy * gy + 1e-9)
+    ux, uy = gx / to_goal, gy / to_goal
+    ufx, ufy = turned(ux, uy)
+    own_x, own_y = ball_x + half_length, ball_y
+    mate_x, mate_y = ball_x - px[..., 1:2], ball_y - py[..., 1:2]
+    vx, vy = turned(bvx, bvy)
+    rest = ops.cat([
+        ux, uy, ufx, ufy,
+        to_goal / LENGTH_SCALE, ops.sqrt(own_x * own_x + own_y * own_y) / LENGTH_SCALE,
+        ops.sqrt(mate_x * mate_x + mate_y * mate_y + 1e-9) / LENGTH_SCALE,
+        vx / 3.0, vy / 3.0])
+    return ops.cat([observations, objects.reshape(*objects.shape[:-2], -1), rest])
+
+
+__all__ = ["EgoFeatures", "EGO_SIZE", "ego_features", "ArrayOps", "TORCH", "NUMPY"]

@@ -19,9 +19,11 @@ rollout and send back what the rollout buffer needs, once:
   during it, so a callback that stops training ends it at the same step;
 * episode statistics (``rollout/ep_rew_mean``) are kept as ``VecMonitor`` keeps them.
 
-The actions are drawn in the match processes, each process's torch generator seeded from
-the model's seed, the rollout and the match, so a run is repeatable; it is not the same
-sequence of draws as SB3's loop, so the same seed gives another (equally valid) run.
+The policy is played in numpy (``agents.numpy_policy``: the same arithmetic at a fraction of
+torch's cost for a few rows), or through torch where it is not one that module knows. The
+actions are drawn in the match processes from a generator seeded from the model's seed, the
+rollout and the match, so a run is repeatable; it is not the same sequence of draws as
+SB3's loop, so the same seed gives another (equally valid) run.
 """
 
 from __future__ import annotations
@@ -175,18 +177,42 @@ def _policy(spec: bytes, weights: bytes) -> Any:
     return policy
 
 
+def _deciders(policy: Any, seed: int) -> tuple[Any, Any]:
+    """``decide(obs) -> (actions, values, log_probs)`` and ``value(obs) -> values`` for rows
+    of observations, as numpy arrays: in numpy (``agents.numpy_policy``, about a tenth of
+    the cost) where the policy is one it knows, its draws from a numpy generator seeded with
+    ``seed``, else through torch, from the process's torch generator seeded with it."""
+    import torch
+
+    from agents.numpy_policy import numpy_policy
+
+    fast = numpy_policy(policy)
+    if fast is not None:
+        rng = np.random.default_rng(seed)
+        return (lambda obs: fast.step(obs, rng)), fast.values
+    torch.manual_seed(seed)  # the match process's own generator: nothing else draws from it
+
+    def decide(obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        with torch.no_grad():
+            actions, values, log_probs = policy(torch.as_tensor(obs))
+        return actions.numpy(), values.numpy().reshape(-1), log_probs.numpy().reshape(-1)
+
+    def value(obs: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            return policy.predict_values(torch.as_tensor(obs)).numpy().reshape(-1)
+
+    return decide, value
+
+
 def play_segments(envs: list, spec: bytes, weights: bytes, steps: int, gamma: float,
                   seed: int, starts: list[list[bool]]) -> list[dict]:
     """In a match process: play ``steps`` decisions of the policy (built from ``spec``, with
     ``weights``) on the TeamEnvs ``envs`` from where they stand, one forward pass for all of
-    their robots a step, the actions drawn from the process's torch generator seeded with
-    ``seed``; return, per match, per step and robot, what SB3's loop would have put into the
-    rollout buffer and given the callbacks (``starts``: per match, whether each robot's next
-    decision begins an episode)."""
-    import torch
-
-    policy = _policy(spec, weights)
-    torch.manual_seed(seed)  # the match process's own generator: nothing else draws from it
+    their robots a step, the actions drawn from a generator seeded with ``seed``
+    (:func:`_deciders`); return, per match, per step and robot, what SB3's loop would have
+    put into the rollout buffer and given the callbacks (``starts``: per match, whether each
+    robot's next decision begins an episode)."""
+    decide, value = _deciders(_policy(spec, weights), seed)
     low, high = envs[0].action_space.low, envs[0].action_space.high
     robots = envs[0].observation_space.shape[0]
     stats = [_STATE.setdefault(("episode", id(env)), {  # each match's own (a process may
@@ -200,10 +226,7 @@ def play_segments(envs: list, spec: bytes, weights: bytes, steps: int, gamma: fl
                                  for _ in envs]
     episode_start = [np.asarray(start, dtype=np.float32) for start in starts]
     for _ in range(steps):
-        with torch.no_grad():
-            actions, values, log_probs = policy(torch.as_tensor(np.concatenate(obs)))
-        actions = actions.numpy()
-        values, log_probs = values.numpy().reshape(-1), log_probs.numpy().reshape(-1)
+        actions, values, log_probs = decide(np.concatenate(obs))
         for k, env in enumerate(envs):
             rows = slice(k * robots, (k + 1) * robots)
             new_obs, _, terminated, truncated, info = env.step(
@@ -221,9 +244,7 @@ def play_segments(envs: list, spec: bytes, weights: bytes, steps: int, gamma: fl
                     robot_info["episode"] = {"r": round(float(stat["r"][r]), 6),
                                              "l": stat["l"], "t": elapsed}
                 if truncated and not terminated:  # bootstrap the cut-off return (SB3 #633)
-                    with torch.no_grad():
-                        rewards = rewards + gamma * policy.predict_values(
-                            torch.as_tensor(new_obs)).numpy().reshape(-1).astype(np.float32)
+                    rewards = rewards + gamma * value(new_obs).astype(np.float32)
                 stat["r"][:], stat["l"] = 0.0, 0
                 new_obs, _ = env.reset()
             mine = out[k]

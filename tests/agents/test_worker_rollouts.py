@@ -57,9 +57,17 @@ def test_the_buffer_holds_what_the_policy_did_robot_by_robot(subprocess, process
     assert buffer.observations.shape == (128, buffer.obs_shape[0])  # flattened robot by robot
 
 
-@pytest.mark.parametrize("subprocess, processes", [(False, None), (True, 1)])
-def test_values_and_log_probabilities_are_the_collecting_policys(subprocess, processes) -> None:
-    # (True, 1): both matches in one process, one forward pass for their four robots
+@pytest.mark.parametrize("subprocess, processes, played_in", [
+    (False, None, "numpy"), (True, 1, "numpy"), (False, None, "torch")])
+def test_values_and_log_probabilities_are_the_collecting_policys(subprocess, processes,
+                                                                 played_in,
+                                                                 monkeypatch) -> None:
+    # (True, 1): both matches in one process, one forward pass for their four robots;
+    # "torch": a policy agents.numpy_policy does not know, played through torch
+    if played_in == "torch":
+        import agents.numpy_policy
+
+        monkeypatch.setattr(agents.numpy_policy, "numpy_policy", lambda policy: None)
     config = TrainConfig(total_steps=128, opponent="still", **{**TINY, "n_epochs": 1})
     model, venv = _model(config, subprocess, processes)
     before = {k: v.clone() for k, v in model.policy.state_dict().items()}
