@@ -259,7 +259,7 @@ def intercept_point(ball: Point, velocity: Point, post: Point, goal_x: float,
     return add(ball, way, along)
 
 
-def pick_attacker(distances: tuple[float, float], current: int | None,
+def pick_attacker(distances: tuple[float, ...], current: int | None,
                   hysteresis: float = ROLE_HYSTERESIS) -> int:
     """Index (0 or 1) of the robot that attacks: the nearer one, the current attacker
     keeping the role until the other is ``hysteresis`` nearer; 0 on a tie."""

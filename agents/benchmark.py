@@ -95,20 +95,27 @@ def rollout_clock(warmup: int):
     return RolloutClock()
 
 
-def bench_ppo_both_cores(opponent: str, rollouts: int, n_envs: int = 4) -> dict:
+def bench_ppo_both_cores(opponent: str, rollouts: int, n_envs: int = 4,
+                         rollout_workers: bool = False, match_processes: int = 0) -> dict:
     """PPO as ``agents.training`` runs it, over both cores (its torch threads by phase):
     robot-decisions per second while collecting (rollouts only) and overall (with the
-    updates), after one warm-up rollout."""
+    updates), after one warm-up rollout. ``rollout_workers``: the match processes play the
+    rollouts (``agents.worker_rollouts``); ``match_processes``: that many matches a
+    process (0: one each)."""
     import torch
     from stable_baselines3 import PPO
 
     from agents.training import TrainConfig, UpdateThreads
     from agents.training_env import make_team_vec_env
+    from agents.worker_rollouts import use_rollout_workers
 
     torch.set_num_threads(1)
-    venv = make_team_vec_env(n_envs, opponent, seed=0, prior="baseline")
+    venv = make_team_vec_env(n_envs, opponent, seed=0, prior="baseline",
+                             processes=match_processes or None)
     model = PPO("MlpPolicy", venv, n_steps=512, batch_size=1024, n_epochs=5, device="cpu",
                 seed=0, policy_kwargs={"net_arch": [256, 256]})
+    if rollout_workers:
+        use_rollout_workers(model)
     per_rollout = venv.num_envs * 512
     model.learn(per_rollout)  # warm up: the workers' imports, the first rollout
     clock = rollout_clock(warmup=0)

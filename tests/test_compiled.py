@@ -60,7 +60,9 @@ def test_compiled_and_plain_python_play_the_same_matches_bit_for_bit():
 
 def test_a_current_build_is_the_one_in_use():
     _need_compiled()
-    for module in (controllers.firmware, ubot_env.bluetooth_link):
+    import agents.baseline
+
+    for module in (controllers.firmware, ubot_env.bluetooth_link, agents.baseline):
         assert module.__file__.endswith(compiled.extension_suffix()), module.__file__
         assert Path(module.__file__).is_relative_to(compiled.NATIVE_DIR)
 
@@ -79,8 +81,10 @@ def test_a_build_is_used_only_when_every_source_it_depends_on_is_unchanged(tmp_p
                                                                          monkeypatch):
     manifest = _manifest(tmp_path, monkeypatch)
     assert compiled._check().active
-    for changed in ("controllers/pid.py", "ubot_env/world.py", "ubot_env/params.py"):
-        assert changed in manifest["sources"]  # world.py: not compiled, but arena calls it
+    # world.py: not compiled, but arena calls it; build.py: the builder (its module list)
+    for changed in ("controllers/pid.py", "ubot_env/world.py", "ubot_env/params.py",
+                    "ubot_compiled/build.py"):
+        assert changed in manifest["sources"]
         _manifest(tmp_path, monkeypatch, sources={**manifest["sources"], changed: "0" * 64})
         state = compiled._check()
         assert not state.active and changed in state.reason and "make native" in state.reason
@@ -93,8 +97,9 @@ def test_the_dependencies_are_every_first_party_module_the_compiled_ones_reach()
     # Reached through imports of imports: the arena imports the world, which imports params.
     assert {"ubot_env.world", "ubot_env.params", "ubot_env.manufacturing", "controllers",
             "ubot_env"} <= closure.keys()
-    assert not any(name.split(".")[0] in ("numpy", "pymunk", "agents", "ubot_cli")
-                   for name in closure)
+    # the baseline team is compiled for its decisions; nothing reaches the command lines
+    assert {"agents.baseline", "agents.geometry", "agents.team"} <= closure.keys()
+    assert not any(name.split(".")[0] in ("numpy", "pymunk", "ubot_cli") for name in closure)
 
 
 def test_a_build_by_another_toolchain_is_not_used(tmp_path, monkeypatch):

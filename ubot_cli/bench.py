@@ -16,17 +16,19 @@ pymunk stepping the same bodies:
   per second, rollouts and updates together.
 
 Then, over both cores: SB3 ``SubprocVecEnv`` scaling (1 and 2 match processes,
-random actions); PPO as training runs it (4 match processes, the residual on the
-baseline, n_steps 512, batch 1024, 5 epochs) against the baseline and in
-self-play, robot-decisions per second while collecting and overall (updates
+random actions); PPO as training runs it (4 matches, the residual on the baseline,
+n_steps 512, batch 1024, 5 epochs) against the baseline and in self-play, by SB3's loop
+(one process a match) and in the match processes (``rollout_workers``, two matches a
+process), robot-decisions per second while collecting and overall (updates
 included); PPO as the pure recipe trains (``pure_ppo.toml``), its rollouts collected by
 SB3's loop and in the match processes (``rollout_workers``; one match a process, and two),
 with the ratios; env
 ``reset`` time; and a pyinstrument profile of the env step with baseline actions
 (``--profile``, an HTML file, the top of it printed).
-Goals (issue 8): the full stack ≥ 100× real time on one core; PPO ≥ 3000
-robot-decisions/s over both cores. The 2v2 env beside VMAS and rSoccer, in one run:
-``python -m ubot_cli.bench_peers`` (docs/performance.md).
+Goals (issue 8): the full stack ≥ 100× real time on one core; PPO against the baseline
+≥ 3000 robot-decisions/s over both cores (issue 23: updates included). The 2v2 env
+beside VMAS and rSoccer, in one run: ``python -m ubot_cli.bench_peers``
+(docs/performance.md).
 """
 
 from __future__ import annotations
@@ -85,6 +87,11 @@ def profile_env(seconds: float, path: Path) -> str:
 RECIPE_ROWS = (("SB3's loop, 4 processes", False, 0),
                ("rollout_workers, 4 processes", True, 0),
                ("rollout_workers, 2 matches a process", True, 2))
+# the residual's: (name, opponent, rollout_workers, match processes)
+RESIDUAL_ROWS = (("vs baseline, SB3's loop, 4 processes", "baseline", False, 0),
+                 ("vs baseline, rollout_workers, 2 a process", "baseline", True, 2),
+                 ("self-play, SB3's loop, 4 processes", "self", False, 0),
+                 ("self-play, rollout_workers, 2 a process", "self", True, 2))
 
 def main(argv: list[str] | None = None) -> dict:
     parser = cli.ArgumentParser(description=__doc__.splitlines()[0])
@@ -141,12 +148,12 @@ def main(argv: list[str] | None = None) -> dict:
     one, two = (bench_vec_scaling(n, args.vec_steps) for n in (1, 2))
     print(f"SB3 SubprocVecEnv, random actions: 1 process {one:.0f} env steps/s, "
           f"2 processes {two:.0f} ({two / one:.2f}×)")
-    ppo_runs = {name: bench_ppo_both_cores(opponent, args.ppo_rollouts)
-                for name, opponent in (("vs baseline", "baseline"), ("self-play", "self"))}
-    print("PPO over both cores (4 match processes, residual on the baseline), "
-          "robot-decisions/s:")
+    ppo_runs = {name: bench_ppo_both_cores(opponent, args.ppo_rollouts,
+                                           rollout_workers=workers, match_processes=processes)
+                for name, opponent, workers, processes in RESIDUAL_ROWS}
+    print("PPO over both cores (4 matches, the residual on the baseline), robot-decisions/s:")
     for name, rates in ppo_runs.items():
-        print(f"  {name:<12} collecting {rates['collecting']:6.0f}   overall (with updates) "
+        print(f"  {name:<38} collecting {rates['collecting']:6.0f}   overall (with updates) "
               f"{rates['overall']:6.0f}")
     recipe = {name: bench_recipe_ppo("pure_ppo", args.ppo_rollouts, workers, processes)
               for name, workers, processes in RECIPE_ROWS}
@@ -167,13 +174,15 @@ def main(argv: list[str] | None = None) -> dict:
              "compiled": str(compiled.state())}
     report_goal("full 2v2 stack (env.step, baseline actions)",
                 rows["2v2 env, baseline actions"]["real_time_factor"], GOAL_STACK_RTF)
-    best = max([*ppo_runs.values(), *recipe.values()], key=lambda rates: rates["overall"])
-    fastest = max(recipe, key=lambda name: recipe[name]["overall"])
-    print(f"goal: PPO ≥ {GOAL_PPO_DECISIONS:.0f} robot-decisions/s over both cores — "
-          f"{'met' if best['overall'] >= GOAL_PPO_DECISIONS else 'NOT met'} "
-          f"(best overall {best['overall']:.0f}; against the baseline "
-          f"{ppo_runs['vs baseline']['overall']:.0f}, the pure recipe "
-          f"{recipe[fastest]['overall']:.0f} with {fastest})")
+    # the goal is against the baseline: every row but self-play's
+    against = {**{name: rates for name, rates in ppo_runs.items()
+                  if not name.startswith("self-play")},
+               **{f"pure recipe, {name}": rates for name, rates in recipe.items()}}
+    fastest = max(against, key=lambda name: against[name]["overall"])
+    best = against[fastest]["overall"]
+    print(f"goal: PPO against the baseline ≥ {GOAL_PPO_DECISIONS:.0f} robot-decisions/s over "
+          f"both cores — {'met' if best >= GOAL_PPO_DECISIONS else 'NOT met'} "
+          f"(best overall {best:.0f}: {fastest})")
     if not args.no_profile:
         text = profile_env(min(args.seconds, 10.0), args.profile)
         lines = text.splitlines()

@@ -39,7 +39,8 @@ ROOT = Path(__file__).resolve().parent.parent  # the checkout holding the packag
 NATIVE_DIR = ROOT / "build" / "native"
 MANIFEST = NATIVE_DIR / "manifest.json"
 PURE_ENV = "UBOT_PURE_PYTHON"  # set (to anything but "" or "0") to ignore the build
-MANIFEST_FORMAT = 2  # 1: compiled modules' digests only (could go stale unseen)
+MANIFEST_FORMAT = 3  # 1: compiled modules' digests only (could go stale unseen); 2: their
+# closure, but not the builder (a module added to its list went unseen)
 # A source checkout (the packages beside the Makefile that builds them) can make the build;
 # an installed wheel cannot, and is never told to.
 SOURCE_CHECKOUT = (ROOT / "Makefile").is_file() and (ROOT / "pyproject.toml").is_file()

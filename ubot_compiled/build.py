@@ -42,6 +42,8 @@ COMPILED_MODULES = (
     "ubot_env.sim_hal",
     "teamserver.client",
     "ubot_env.arena",
+    "agents.geometry",  # the baseline team's decisions: the opponent of every training match
+    "agents.baseline",
 )
 
 # mypy options for the compile: the imported libraries (numpy, pymunk) are typed as far as
@@ -117,9 +119,11 @@ def _imported_parents(module: str) -> list[str]:
 
 
 def source_digests(root: Path = loader.ROOT) -> dict[str, str]:
-    """Each file the build depends on (relative to ``root``) and its digest."""
+    """Each file the build depends on (relative to ``root``) and its digest: the compiled
+    modules' closure, and this file, whose list and flags say what the build is."""
+    files = set(dependency_closure(root=root).values()) | {root / "ubot_compiled" / "build.py"}
     return {str(path.relative_to(root)): loader.file_digest(path)
-            for path in sorted(set(dependency_closure(root=root).values()))}
+            for path in sorted(files)}
 
 
 def module_digests(root: Path = loader.ROOT) -> dict[str, str]:

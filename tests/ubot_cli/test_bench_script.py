@@ -23,6 +23,7 @@ def test_bench_prints_every_row_and_writes_json_and_a_profile(tmp_path, capsys) 
     assert rows["2v2 env, baseline actions"]["teams_us_per_tick"] > 0
     assert out["vec_env_steps_per_s_2"] > 0 and out["reset_ms"] > 0
     assert list(out["ppo_pure_recipe"]) == [row[0] for row in bench.RECIPE_ROWS]
+    assert list(out["ppo_both_cores"]) == [row[0] for row in bench.RESIDUAL_ROWS]
     for rates in [*out["ppo_both_cores"].values(), *out["ppo_pure_recipe"].values()]:
         assert rates["collecting"] >= rates["overall"] > 0
     saved = json.loads((tmp_path / "b.json").read_text())
@@ -31,3 +32,5 @@ def test_bench_prints_every_row_and_writes_json_and_a_profile(tmp_path, capsys) 
     printed = capsys.readouterr().out
     assert "UbotSoccer2v2.step" in printed and "goal: full 2v2 stack" in printed
     assert "overall, × SB3's loop: rollout_workers, 4 processes" in printed
+    assert "goal: PPO against the baseline" in printed and "self-play" not in \
+        printed.split("goal: PPO against the baseline")[1]
