@@ -413,7 +413,19 @@ def make_team_vec_env(n_envs: int, opponent: OpponentSpec = "baseline", seed: in
 
 
 def _one_thread() -> None:
-    """A worker process uses one core: torch (if a frozen policy plays) must not spread."""
+    """A worker process uses one core: neither torch (if a frozen policy plays) nor numpy's
+    BLAS (the rollout workers' numpy policy, ``agents.numpy_policy``) may spread. OpenBLAS
+    starts a thread per core for a matrix product of eight rows, and its threads spin while
+    they wait: two match processes of two self-play matches each, whose products spread over
+    both cores, collected 3.5× slower (1,901 against 6,616 robot-decisions/s, this 2-core
+    machine)."""
+    import os
+
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1)  # every BLAS and OpenMP pool loaded so far (numpy's, torch's)
+    for variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[variable] = "1"  # and those loaded later (scipy's OpenBLAS) read these
     try:
         import torch
     except ImportError:  # pragma: no cover - torch comes with the train extra

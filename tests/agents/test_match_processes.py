@@ -61,3 +61,26 @@ def test_a_failure_in_a_match_process_is_raised_with_its_traceback() -> None:
         assert venv.venv.get_attr("team", indices=[0, 1])  # every pipe clear: it goes on
     finally:
         venv.close()
+
+
+def _thread_pools(env: object) -> list[tuple[str, int]]:
+    """In a match process: each thread pool loaded there and its threads, torch's too."""
+    import threadpoolctl
+    import torch
+
+    return [(pool["internal_api"], pool["num_threads"])
+            for pool in threadpoolctl.threadpool_info()] + [("torch", torch.get_num_threads())]
+
+
+@pytest.mark.parametrize("processes", [None, 1], ids=["a match a process", "two a process"])
+def test_a_match_process_keeps_numpy_and_torch_to_one_thread(processes: int | None) -> None:
+    # numpy's OpenBLAS spreads a product of a few rows over every core, and its threads
+    # spin: the rollout workers' numpy policy then fights the other match processes
+    venv = make_team_vec_env(2, "still", seed=0, processes=processes, **SHORT)
+    try:
+        pools = venv.venv.env_method("run", _thread_pools, indices=[0, 1])
+    finally:
+        venv.close()
+    for per_process in pools:
+        assert ("openblas", 1) in per_process and ("torch", 1) in per_process
+        assert all(threads == 1 for _, threads in per_process), per_process
