@@ -105,8 +105,11 @@ def parse_collected(output: str) -> int:
 
 def _run(python: Path, checkout: Path, workload: str, steps: int,
          valgrind: str | None) -> subprocess.CompletedProcess:
+    # One thread a BLAS and OpenMP pool: OpenBLAS's idle threads spin for a while after they
+    # start, and callgrind counts their spinning too (about 27 M instructions a run, a
+    # different amount in each), which is no work of the step.
     env = {**os.environ, "PYTHONHASHSEED": "0", "PYTHONPATH": str(checkout),
-           "PYTHONDONTWRITEBYTECODE": "1"}
+           "PYTHONDONTWRITEBYTECODE": "1", "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
     command = [str(python), "-c", _PROGRAM, workload, str(steps)]
     if valgrind is not None:
         command = [valgrind, "--tool=callgrind", "--callgrind-out-file=/dev/null", *command]
