@@ -20,11 +20,12 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+from mypy_extensions import mypyc_attr
 
 try:  # the ufunc np.clip ends in (numpy >= 2); its Python wrappers cost four times its work
-    from numpy._core.umath import clip as _clip
+    from numpy._core.umath import clip as _clip  # type: ignore[attr-defined]
 except ImportError:  # pragma: no cover - numpy 1
-    from numpy.core.umath import clip as _clip
+    from numpy.core.umath import clip as _clip  # type: ignore[no-redef]
 
 from teamserver.field import FieldLayout
 from teamserver.team_frame import Pose
@@ -38,6 +39,7 @@ TRACK_WINDOW_MS = 150  # ms; velocities are a least-squares fit over this much o
 TRACK_POINTS = 6  # detections at most in that fit
 
 
+@mypyc_attr(serializable=True)  # compiled: pickles without calling __init__
 @dataclass(frozen=True)
 class ObsField:
     name: str
@@ -122,6 +124,7 @@ def observation_table(field: FieldLayout) -> str:
 
 
 # --- vision tracking ------------------------------------------------------------------------
+@mypyc_attr(serializable=True)  # compiled: pickles without calling __init__
 class _Track:
     """Recent detections of one object: the newest one and a velocity fit."""
 
@@ -162,6 +165,7 @@ class _Track:
         return sxt / stt * 1000.0, syt / stt * 1000.0
 
 
+@mypyc_attr(serializable=True)  # compiled: pickles without calling __init__
 class VisionTracker:
     """The team servers' shared memory of the vision feed (each team sees the same camera)."""
 
@@ -184,6 +188,7 @@ class VisionTracker:
 
 
 # --- the observation -----------------------------------------------------------------------
+@mypyc_attr(serializable=True)  # compiled: pickles without calling __init__
 class ObservationBuilder:
     """Builds each agent's vector from one snapshot of what the team servers know.
 
@@ -205,22 +210,22 @@ class ObservationBuilder:
 
         Rows of Python floats, not arrays: a few dozen numbers, where numpy's cost per call
         is most of the work; the arithmetic is the same, operation for operation."""
-        status = []
+        status: list[tuple[float, ...]] = []
         for pose, possession, age in statuses:
             if pose is None:
                 status.append((0.0, 0.0, 0.0, 0.0, 0.0, AGE_CAP))
             else:
                 x, y, theta = pose
                 status.append((x, y, math.cos(theta), math.sin(theta), float(possession), age))
-        vision = []
+        vision: list[tuple[float, ...]] = []
         for track in (*tracker.robots, tracker.ball):
-            pose = track.pose
-            if pose is None:
+            seen = track.pose
+            if seen is None:
                 vision.append((0.0, 0.0, 0.0, 0.0, 0.0, 0.0, AGE_CAP))
                 continue
             vx, vy = track.velocity()
-            theta = pose[2] if len(pose) > 2 else 0.0
-            vision.append((pose[0], pose[1], math.cos(theta), math.sin(theta), vx, vy,
+            theta = seen[2] if len(seen) > 2 else 0.0
+            vision.append((seen[0], seen[1], math.cos(theta), math.sin(theta), vx, vy,
                            (now_ms - track.capture_ms) / 1000.0))
         return status, vision
 
@@ -245,6 +250,7 @@ class ObservationBuilder:
         return obs
 
 
+@mypyc_attr(serializable=True)  # compiled: pickles without calling __init__
 @dataclass(frozen=True)
 class ObservedRobot:
     """A robot as one team server sees it, in that team's frame."""
@@ -258,6 +264,7 @@ class ObservedRobot:
     possession: bool = False  # own robots' status packets only
 
 
+@mypyc_attr(serializable=True)  # compiled: pickles without calling __init__
 @dataclass(frozen=True)
 class TeamObservation:
     """:data:`OBSERVATION_FIELDS` decoded, in the team frame (SI units)."""
@@ -335,6 +342,7 @@ ACTION_FIELDS = (
 ACTION_SIZE = len(ACTION_FIELDS)
 
 
+@mypyc_attr(serializable=True)  # compiled: pickles without calling __init__
 @dataclass(frozen=True)
 class TeamCommand:
     """An action decoded: what the team server sends one robot (team frame, SI)."""
@@ -347,6 +355,7 @@ class TeamCommand:
     dribbler: bool = False
 
 
+@mypyc_attr(serializable=True)  # compiled: pickles without calling __init__
 class ActionCodec:
     """``Box(-1, 1, (6,))`` ⇄ :class:`TeamCommand`.
 

@@ -18,6 +18,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from mypy_extensions import mypyc_attr
 
 from controllers.packets import StatusPacket
 from teamserver.client import RobotClient, apply_command
@@ -88,6 +89,7 @@ def check_action(agent: str, action: Any) -> np.ndarray:
     return a
 
 
+@mypyc_attr(serializable=True)  # compiled: pickles without calling __init__
 class TeamServerState:
     """The bookkeeping of a team server that drives ``agents`` (a subset of :data:`AGENTS`).
 

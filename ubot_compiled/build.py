@@ -41,6 +41,8 @@ COMPILED_MODULES = (
     "ubot_env.plant_port",  # the HAL's reads and writes of the plant's arrays
     "ubot_env.sim_hal",
     "teamserver.client",
+    "teamserver.observation",  # the vision tracks and the observation rows, every step
+    "teamserver.state",
     "ubot_env.arena",
     "agents.geometry",  # the baseline team's decisions: the opponent of every training match
     "agents.baseline",
