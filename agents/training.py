@@ -890,6 +890,7 @@ def train(config: TrainConfig, out: str | Path, resume: str | Path | ResumePoint
                                        processes=config.match_processes or None,
                                        **config.env_kwargs()))
     start = time.perf_counter()
+    stopped = False
     try:
         if resume is not None:
             model = load_for_resume(resume.checkpoint, config, env, str(out / "tb"))
@@ -913,6 +914,7 @@ def train(config: TrainConfig, out: str | Path, resume: str | Path | ResumePoint
         except BaseException as stop:
             if isinstance(stop, Exception | SystemExit):
                 raise
+            stopped = True
             path = save_checkpoint(model, config, out)
             print(f"stopped at step {model.num_timesteps:,}: saved {path}; go on with: "
                   f"{resume_command(out)}", file=sys.stderr, flush=True)
@@ -922,22 +924,39 @@ def train(config: TrainConfig, out: str | Path, resume: str | Path | ResumePoint
                                        steps=int(model.num_timesteps), wall_s=round(wall, 1),
                                        stages_done=stages_done_of(model))
     finally:
-        _close(env)
+        _close(env, stopped)
     summary = {"final": str(final), "steps": int(model.num_timesteps), "wall_s": wall,
                "steps_per_s": (model.num_timesteps - start_step) / wall if wall else None}
     _write_json(out / "summary.json", summary)
     return summary
 
 
-def _close(env: Any) -> None:
-    """Close the match processes; ones a Ctrl-C already ended must not hide why it stopped."""
+def _close(env: Any, stopped: bool = False) -> None:
+    """Close the match processes; ones a Ctrl-C already ended must not hide why it stopped.
+
+    ``stopped``: a Ctrl-C or SIGTERM ended the training (its checkpoint is saved). It may
+    have come in the middle of a step, between two pipes' replies or inside one, and a
+    vector env's ``close`` then waits for replies that never come (a stop test saw the run
+    save its checkpoint and then hang at exit, once in about twenty runs): the match
+    processes, which hold nothing to keep, are ended instead."""
+    inner = env
+    while inner is not None and not hasattr(inner, "processes"):
+        inner = getattr(inner, "venv", None)
+    if stopped and inner is not None:
+        _end(inner.processes)
+        inner.closed = True
+        return
     try:
         env.close()
     except (OSError, EOFError):  # a worker gone (BrokenPipe, ConnectionReset)
-        while env is not None and not hasattr(env, "processes"):
-            env = getattr(env, "venv", None)
-        for process in getattr(env, "processes", None) or []:
-            process.terminate()
+        _end(getattr(inner, "processes", None) or [])
+
+
+def _end(processes: list) -> None:
+    for process in processes:
+        process.terminate()
+    for process in processes:
+        process.join(timeout=10)
 
 
 __all__ = ["TrainConfig", "train", "build_model", "make_callbacks", "evaluate_policy",
