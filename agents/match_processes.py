@@ -55,6 +55,17 @@ def _serve(remote: Any, parent: Any, make: CloudpickleWrapper, count: int) -> No
             remote.send(_Failure(traceback.format_exc()))
 
 
+def end_processes(venv: Any) -> None:
+    """End a vector env's match processes now (``MatchProcesses`` or SB3's
+    ``SubprocVecEnv``; what is in them is lost) and mark it closed: after a stop in the
+    middle of a step, where a pipe may be half read and ``close`` would wait forever."""
+    for process in venv.processes:
+        process.terminate()
+    for process in venv.processes:
+        process.join(timeout=10)
+    venv.closed = True
+
+
 class _Failure:
     """What a match process sends back when a command raised."""
 
@@ -144,11 +155,8 @@ class MatchProcesses(VecEnv):
 
     def terminate(self) -> None:
         """End the match processes now (what is in them is lost); the env is closed."""
-        for process in self.processes:
-            process.terminate()
-        for process in self.processes:
-            process.join(timeout=10)
-        self._owing, self.waiting, self.closed = [], False, True
+        end_processes(self)
+        self._owing, self.waiting = [], False
 
     def _everywhere(self, command: str, per_process: Sequence[Any]) -> list[Any]:
         self._send(command, dict(enumerate(per_process)))
@@ -239,4 +247,4 @@ class MatchProcesses(VecEnv):
                 for image in part]
 
 
-__all__ = ["MatchProcesses"]
+__all__ = ["MatchProcesses", "end_processes"]

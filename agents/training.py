@@ -942,21 +942,16 @@ def _close(env: Any, stopped: bool = False) -> None:
     inner = env
     while inner is not None and not hasattr(inner, "processes"):
         inner = getattr(inner, "venv", None)
+    from agents.match_processes import end_processes
+
     if stopped and inner is not None:
-        _end(inner.processes)
-        inner.closed = True
+        end_processes(inner)
         return
     try:
         env.close()
     except (OSError, EOFError):  # a worker gone (BrokenPipe, ConnectionReset)
-        _end(getattr(inner, "processes", None) or [])
-
-
-def _end(processes: list) -> None:
-    for process in processes:
-        process.terminate()
-    for process in processes:
-        process.join(timeout=10)
+        if inner is not None:
+            end_processes(inner)
 
 
 __all__ = ["TrainConfig", "train", "build_model", "make_callbacks", "evaluate_policy",

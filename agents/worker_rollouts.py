@@ -78,7 +78,7 @@ def _run_everywhere(venv: Any, per_env_args: list[tuple], starts: np.ndarray) ->
     match order. ``per_env_args``: (spec, weights, steps, gamma, seed) for match ``k`` (a
     process running several matches takes its first one's seed); ``starts``: per match,
     whether each robot's next decision begins an episode."""
-    from agents.match_processes import MatchProcesses
+    from agents.match_processes import MatchProcesses, end_processes
 
     if isinstance(venv, MatchProcesses):
         k = venv.per_process
@@ -98,11 +98,7 @@ def _run_everywhere(venv: Any, per_env_args: list[tuple], starts: np.ndarray) ->
         # A stop (Ctrl-C, SIGTERM) mid-rollout: a pipe may be half read and a process
         # blocked sending its rollout, so end the match processes (the learner's model is
         # whole: the checkpoint is saved from it) and mark the env closed
-        for process in venv.processes:
-            process.terminate()
-        for process in venv.processes:
-            process.join(timeout=10)
-        venv.closed = True
+        end_processes(venv)
         raise
     return results
 
