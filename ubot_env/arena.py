@@ -111,6 +111,7 @@ class Arena:
                  firmware: FirmwareConfig | Sequence[FirmwareConfig] | None = None,
                  command_rate: int = 60, known_start: bool = True) -> None:
         self.world = World(world, robots)
+        self._clock = self.world.clock  # the world's own, shared (its copies' too)
         n = self.n_robots = self.world.n_robots
         self.designs: tuple[RobotParams, ...] = self.world.robot_params
         self.vision_profile = vision_profile(vision)
@@ -236,10 +237,12 @@ class Arena:
         its capture and arrival instants. So every packet and frame goes exactly when it
         would if everything were called every substep.
         """
-        world_step = self.world.step
+        world = self.world
+        native = world.native_steps  # World.step's compiled path, without its frame
         for _ in range(substeps):
             self.substep_io()
-            world_step(1)
+            if not native.step(1):
+                world.step(1)
 
     def substep_io(self) -> None:
         """One substep's work around the plant, at the world's present time: all that
@@ -252,7 +255,7 @@ class Arena:
             self._plan_steps()  # someone replaced them since reset
         world, vision = self.world, self.vision
         clients = self._client_links
-        now = world._time_ms  # World.time_ms without the property's call
+        now = self._clock.time_ms  # World.time_ms, read from its compiled clock
         if now >= vision.next_arrival_ms:
             for frame in vision.poll(now):
                 self.latest_frame = frame

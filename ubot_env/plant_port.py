@@ -74,7 +74,61 @@ class PlantClock:
     every robot's HAL and link end reads it at every tick. ``World`` keeps it current; the
     world and the readers share one object (a pickle or deep copy of them together, too)."""
 
-    __slots__ = ("time_ms",)
+    __slots__ = ("time_ms", "substeps", "substep_ms")
 
-    def __init__(self, time_ms: int = 0) -> None:
-        self.time_ms = time_ms
+    def __init__(self, substep_ms: int = 2) -> None:
+        self.time_ms = 0
+        self.substeps = 0  # substeps since the world's start
+        self.substep_ms = substep_ms
+
+    def stepped(self, substeps: int) -> None:
+        """Count ``substeps`` more substeps (``time_ms`` stays whole substeps)."""
+        self.substeps += substeps
+        self.time_ms = self.substeps * self.substep_ms
+
+
+def space_quiet(space: Any) -> bool:
+    """Whether ``cpSpaceStep`` alone now does all that pymunk's ``Space.step`` would do in
+    ``space`` (a ``pymunk.Space``): pending adds and removes (only made inside collision
+    callbacks), post-step callbacks, a mass check of newly added bodies, letting go of
+    removed shapes (collision handlers count: their callbacks may queue such work)."""
+    return not (space._handlers or space._post_step_callbacks or space._bodies_to_check
+                or space._removed_shapes or space.threaded)
+
+
+@mypyc_attr(serializable=True)  # pickles without calling __init__ (World rebuilds it)
+class NativeSteps:
+    """``World.step``'s compiled path, which the arena calls at every substep without
+    ``World``'s interpreted frame: ``n`` substeps of the plant in one call of
+    ``drivetrain.run_substeps_many`` on the world's row, then the clock, when the space
+    is quiet (``space_quiet``) and the world has made its row (``World.native_rows``).
+    Otherwise :meth:`step` does nothing and says so, and ``World.step`` takes its own
+    path. One object per world's buffers; ``World`` seats and forgets the row."""
+
+    __slots__ = ("_run", "_space", "_clock", "_rows", "_floats")
+
+    def __init__(self, run: Any, space: Any, clock: PlantClock) -> None:
+        self._run = run  # drivetrain.run_substeps_many (a numba dispatcher)
+        self._space = space
+        self._clock = clock
+        self._rows: Any = None  # the (1, MANY_ROW) int64 row, or None until seated
+        self._floats: Any = None  # its (1, 2) float row: dt, the ball's largest travel
+
+    def seat(self, rows: Any, floats: Any) -> None:
+        self._rows = rows
+        self._floats = floats
+
+    def forget(self) -> None:
+        """The row points at arrays the world no longer steps: until seated again, only
+        ``World.step`` steps (and makes the row afresh)."""
+        self._rows = None
+        self._floats = None
+
+    def step(self, n: int) -> bool:
+        """Step ``n`` substeps natively if it can (True), else nothing (False)."""
+        rows = self._rows
+        if rows is None or not space_quiet(self._space):
+            return False
+        self._run(n, rows, self._floats)
+        self._clock.stepped(n)
+        return True

@@ -33,7 +33,7 @@ from ubot_env import drivetrain as dt_
 from ubot_env import space_snapshot
 from ubot_env.field import add_field
 from ubot_env.params import RobotParams, WorldParams
-from ubot_env.plant_port import PlantClock, PlantPort
+from ubot_env.plant_port import NativeSteps, PlantClock, PlantPort, space_quiet
 
 ROBOT_COLLISION = 10
 BALL_COLLISION = 11
@@ -111,9 +111,7 @@ class _NativeSpace:
 
     def quiet(self) -> bool:
         """Whether ``cpSpaceStep`` alone now does all that ``Space.step`` would."""
-        space = self._space
-        return not (space._handlers or space._post_step_callbacks or space._bodies_to_check
-                    or space._removed_shapes or space.threaded)
+        return space_quiet(self._space)
 
 
 @dataclass(frozen=True)
@@ -201,10 +199,9 @@ class World:
         # out once: a policy may ask for a kick every tick).
         self._recharge_ms = [rp.kicker.recharge_time * 1000.0 for rp in self.robot_params]
         self.kicks: list[tuple[int, int, int, float]] = []  # (time ms, robot, level, speed)
-        self._substeps = 0
-        self._substep_ms = timing.substep_ms
-        self._time_ms = 0  # kept beside the substep count: every HAL call reads it
-        self._clock = PlantClock()  # the same, for compiled readers (SimHal, LinkEnd)
+        # Substeps and ms since the start, in one compiled object: every HAL and link end
+        # reads it at every tick, and the compiled step (NativeSteps) counts it on.
+        self._clock = PlantClock(timing.substep_ms)
 
         layout = batch.get_body_layout(_READ_FIELDS)
         self._stride = layout.float_stride
@@ -246,6 +243,8 @@ class World:
         self._cells = memoryview(self._bodies)
         self._port = PlantPort(self._duties, self._dribbler, self._encoders, self._sensed)
         self._rows: tuple | None = None  # native_rows' cache
+        # step()'s compiled path, which the arena calls itself; seated with the row.
+        self._steps = NativeSteps(dt_.run_substeps_many, self.space, self._clock)
         # What step() works with, in one tuple: one unpack beats a dozen attribute reads
         # when the arena steps one substep at a time.
         self._stepping = (self._bodies, self._layout, self.n_robots, self._wheel_c,
@@ -262,7 +261,7 @@ class World:
     # index the original grew step by step.
     _PHYSICS = ("space", "field_shapes", "_robot_bodies", "_ball_body")
     _DERIVED = ("_force_buffer", "_read_buffer", "_native", "_bodies", "_cells", "_port",
-                "_stepping", "_rows")
+                "_stepping", "_rows", "_steps")
 
     def __getstate__(self) -> dict:
         snapshot = space_snapshot.take(self.space, [getattr(self, k) for k in self._PHYSICS[1:]])
@@ -305,39 +304,43 @@ class World:
     # --- time -----------------------------------------------------------------------------
     @property
     def time_ms(self) -> int:
-        return self._time_ms
+        return self._clock.time_ms
 
     @property
     def substeps(self) -> int:
-        return self._substeps
+        return self._clock.substeps
+
+    @property
+    def native_steps(self) -> NativeSteps:
+        """``step``'s compiled path (``NativeSteps.step(n)`` steps as ``step(n)`` does, or
+        does nothing and returns False): for compiled callers stepping one substep at a
+        time (``ubot_env.arena``). The same object for the world's life between copies."""
+        return self._steps
 
     def step(self, substeps: int | None = None) -> None:
         """Advance by ``substeps`` physics substeps (default: one 20 ms tick)."""
         n = self.substeps_per_tick if substeps is None else substeps
-        rows = self._rows  # native_rows(), without its call: the arena steps one at a time
-        if rows is None:
-            rows = self._make_rows()
-        if rows is not None and self._native.quiet():
-            dt_.run_substeps_many(n, rows[0], rows[1])
-        else:
-            # The same, a call at a time, with pymunk's own Space.step.
-            bodies, layout, nr, wc, rc, bc, ws, rs, forces, enc, dt, travel, _ = self._stepping
-            duties, dribbler = self._duties, self._dribbler
-            space, fbuf, rbuf = self.space, self._force_buffer, self._read_buffer
-            kernel, cv = dt_.plant_substep, int(layout[2])
-            for _ in range(n):
-                pieces = dt_.ball_splits(bodies, nr, cv, dt, travel)
-                h = dt / pieces
-                for _ in range(pieces):
-                    kernel(bodies, layout, nr, duties, dribbler, wc, rc, bc, ws, rs, forces, enc,
-                           h)
-                    batch.set_space_bodies(space, _WRITE_FIELDS, fbuf)
-                    space.step(h)
-                    rbuf.clear()
-                    batch.get_space_bodies(space, _READ_FIELDS, rbuf)
-            self._read_out()
-        self._substeps += n  # stepped(n)
-        self._clock.time_ms = self._time_ms = self._substeps * self._substep_ms
+        if self._steps.step(n):  # the row made and the space quiet: compiled
+            return
+        if self._rows is None and self._make_rows() is not None and self._steps.step(n):
+            return
+        # The same, a call at a time, with pymunk's own Space.step.
+        bodies, layout, nr, wc, rc, bc, ws, rs, forces, enc, dt, travel, _ = self._stepping
+        duties, dribbler = self._duties, self._dribbler
+        space, fbuf, rbuf = self.space, self._force_buffer, self._read_buffer
+        kernel, cv = dt_.plant_substep, int(layout[2])
+        for _ in range(n):
+            pieces = dt_.ball_splits(bodies, nr, cv, dt, travel)
+            h = dt / pieces
+            for _ in range(pieces):
+                kernel(bodies, layout, nr, duties, dribbler, wc, rc, bc, ws, rs, forces, enc,
+                       h)
+                batch.set_space_bodies(space, _WRITE_FIELDS, fbuf)
+                space.step(h)
+                rbuf.clear()
+                batch.get_space_bodies(space, _READ_FIELDS, rbuf)
+        self._read_out()
+        self._clock.stepped(n)
 
     def native_rows(self) -> tuple | None:
         """This world as ``drivetrain.run_substeps_many`` takes it, for the compiled path:
@@ -363,13 +366,13 @@ class World:
                             forces, enc, table, self._poses, self._sensed), nr)
         self._rows = (row.reshape(1, -1), np.array([[dt, travel]]), self._duties,
                       self._dribbler)
+        self._steps.seat(self._rows[0], self._rows[1])
         return self._rows
 
     def stepped(self, substeps: int) -> None:
         """Count ``substeps`` more substeps of the clock (``step`` does; so does whoever
         stepped this world's arrays from :meth:`native_rows` itself)."""
-        self._substeps += substeps
-        self._clock.time_ms = self._time_ms = self._substeps * self._substep_ms
+        self._clock.stepped(substeps)
 
     # --- actuators --------------------------------------------------------------------------
     # duties and dribbler are the arrays the plant reads; replacing one (world.duties = a)
@@ -384,6 +387,7 @@ class World:
         self._duties = value
         self._port = PlantPort(value, self._dribbler, self._encoders, self._sensed)
         self._rows = None  # the compiled step's row points at the old array
+        self._steps.forget()
 
     @property
     def dribbler(self) -> np.ndarray:
@@ -395,6 +399,7 @@ class World:
         self._dribbler = value
         self._port = PlantPort(self._duties, value, self._encoders, self._sensed)
         self._rows = None
+        self._steps.forget()
 
     @property
     def clock(self) -> PlantClock:
@@ -424,7 +429,7 @@ class World:
         """
         if level <= 0:
             return False
-        now = self._time_ms
+        now = self._clock.time_ms
         if now - self._last_kick_ms[robot] < self._recharge_ms[robot]:
             return False
         self._last_kick_ms[robot] = now
