@@ -38,7 +38,8 @@ COMPILED_MODULES = (
     "controllers.firmware",
     "ubot_env.random_draws",  # the links' jitter: one draw per radio write
     "ubot_env.bluetooth_link",
-    "ubot_env.plant_port",  # the HAL's reads and writes of the plant's arrays
+    "ubot_env.plant_port",  # the HAL's reads and writes of the plant's arrays, the plant's step
+    "ubot_env.vision",  # the camera: a frame captured and delivered every 17 ms
     "ubot_env.sim_hal",
     "teamserver.client",
     "teamserver.observation",  # the vision tracks and the observation rows, every step

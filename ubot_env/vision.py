@@ -18,99 +18,24 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
+from typing import Any, Final
 
 import numpy as np
+from mypy_extensions import mypyc_attr
 
-from controllers.param_checks import (
-    require,
-    require_int,
-    require_non_negative,
-    require_range,
-)
 from teamserver.vision import VisionFrame  # noqa: F401 - re-exported: what the server delivers
 from ubot_env.random_draws import IntegerDraws, integer_draws
+from ubot_env.vision_profiles import (  # noqa: F401 - re-exported: the profiles' home
+    VISION_PROFILES,
+    VisionProfile,
+    vision_profile,
+)
 
-NEVER_MS = 1 << 62  # ms; "no frame in flight", later than any simulation time
-
-
-@dataclass(frozen=True)
-class VisionProfile:
-    """How the camera and its pipeline behave."""
-
-    name: str = "ssl"
-    frame_rate: int = 60  # frames/s
-    latency_ms: int = 35  # ms, the fixed part
-    jitter_ms: int = 5  # ms; each frame's latency adds uniform [0, jitter]
-    position_noise: float = 0.0015  # m, standard deviation per axis
-    heading_noise: float = math.radians(0.5)  # rad, standard deviation
-    ball_noise: float = 0.0015  # m, standard deviation per axis
-    frame_drop: float = 0.01  # probability a whole frame is lost
-    detection_miss: float = 0.01  # probability one object is missing from a frame
-    # Latency the capture stamp does not see (exposure, the camera's transfer, buffering
-    # before the vision software stamps the frame): each frame says it was captured this
-    # much later than it was, so the age the team server sends is short by as much.
-    # Part of latency_ms, not added to it.
-    unseen_latency_ms: int = 0  # ms
-    # An outage: frames captured from outage_start_ms after reset, for outage_ms, never
-    # arrive (a camera or vision PC down). None: none.
-    outage_start_ms: int | None = None  # ms after VisionServer.reset
-    outage_ms: int = 0  # ms
-
-    def __post_init__(self) -> None:
-        require_int(self, "frame_rate", 1, 1000)
-        require_int(self, "latency_ms", 0, 5000)
-        require_int(self, "jitter_ms", 0, 5000)
-        require_non_negative(self, "position_noise", "heading_noise", "ball_noise")
-        require_range(self, "frame_drop", 0.0, 1.0)
-        require_range(self, "detection_miss", 0.0, 1.0)
-        require(self, "name", bool(self.name), "must not be empty")
-        if self.outage_start_ms is not None:
-            require_int(self, "outage_start_ms", 0)
-        require_int(self, "outage_ms", 0)
-        require_int(self, "unseen_latency_ms", 0, 5000)
-        require(self, "unseen_latency_ms", self.unseen_latency_ms <= self.latency_ms,
-                f"must not exceed latency_ms ({self.latency_ms} ms), which includes it")
+NEVER_MS: Final = 1 << 62  # ms; "no frame in flight", later than any simulation time
+_TWO_PI: Final = 2 * math.pi  # rad
 
 
-VISION_PROFILES = {
-    # The paper's lab: SSL-Vision error under 5 mm but up to 1 s late (Sec. 3.2).
-    # Ours: a 30 fps camera, latency uniform over 0.5–0.99 s so that the command
-    # packet's 3-digit age still holds every frame, 2 mm of noise, and the orientation
-    # noise that goes with it in ER-Force's calibrated model (0.01 rad per 1.3 mm):
-    # 0.0154 rad, 0.88°.
-    "lab": VisionProfile(
-        name="lab", frame_rate=30, latency_ms=500, jitter_ms=490, position_noise=0.002,
-        heading_noise=0.002 * 0.01 / 0.0013, ball_noise=0.002, frame_drop=0.02,
-        detection_miss=0.02,
-    ),
-    # A modern SSL-Vision set-up, as the ER-Force simulator's calibrated "Realistic" profile
-    # models one (robotics-erlangen/framework, config/simulator-realism/Realistic.txt):
-    # 35 ms of delay plus up to 10 ms of processing, 1.3 mm / 0.01 rad noise on robots,
-    # 1.4 mm on the ball; 60 frames/s as grSim and SSL cameras run.
-    "ssl": VisionProfile(
-        name="ssl", frame_rate=60, latency_ms=35, jitter_ms=10, position_noise=0.0013,
-        heading_noise=0.01, ball_noise=0.0014,
-    ),
-    # Perfect, immediate vision: for tests that isolate the robot from the camera.
-    "ideal": VisionProfile(
-        name="ideal", frame_rate=50, latency_ms=0, jitter_ms=0, position_noise=0.0,
-        heading_noise=0.0, ball_noise=0.0, frame_drop=0.0, detection_miss=0.0,
-    ),
-}
-
-
-def vision_profile(profile: str | VisionProfile) -> VisionProfile:
-    if isinstance(profile, VisionProfile):
-        return profile
-    try:
-        return VISION_PROFILES[profile]
-    except KeyError:
-        raise ValueError(
-            f"unknown vision profile {profile!r}; choose one of {sorted(VISION_PROFILES)}"
-        ) from None
-
-
+@mypyc_attr(serializable=True)  # pickles without calling __init__
 class VisionServer:
     """Captures the world at the profile's frame rate and delivers frames late, in order.
 
@@ -152,8 +77,10 @@ class VisionServer:
     def due(self, now_ms: int) -> bool:
         return now_ms >= self.next_capture_ms
 
-    def capture(self, now_ms: int, poses: np.ndarray, ball_xy: tuple[float, float]) -> None:
-        """Capture a frame if one is due at ``now_ms``; ``poses`` is (n, 3) true x, y, θ."""
+    def capture(self, now_ms: int, poses: Any, ball_xy: Any) -> None:
+        """Capture a frame if one is due at ``now_ms``; ``poses`` is (n, 3) true x, y, θ
+        (an array or nested sequences), ``ball_xy`` the ball's x, y (any pair of numbers:
+        the arena passes an array's slice)."""
         if now_ms < self.next_capture_ms:
             return
         p = self.profile
@@ -161,43 +88,51 @@ class VisionServer:
         # Integer arithmetic: frame k is captured at epoch + floor(k·1000/fps) ms.
         self.next_capture_ms = self._epoch_ms + self._frame * 1000 // p.frame_rate
         rng = self.rng
+        draws = self._draws
+        if draws is None or self._draws_rng is not rng:  # set up for this generator once
+            draws = self._draws = integer_draws(rng)
+            self._draws_rng = rng
         if p.outage_ms and p.outage_start_ms is not None:
             since = now_ms - self._epoch_ms - p.outage_start_ms
             if 0 <= since < p.outage_ms:
                 self.frames_blacked_out += 1
                 return
-        if p.frame_drop and rng.random() < p.frame_drop:
+        if p.frame_drop and draws.random() < p.frame_drop:  # rng.random()
             self.frames_dropped += 1
             return
         n = self.n_robots
-        # Python floats from here: the same arithmetic as on numpy scalars, at a fraction
-        # of the cost per operation.
-        noise = rng.standard_normal(3 * n + 2).tolist()
-        miss = p.detection_miss
-        misses = ([u < miss for u in rng.random(n + 1).tolist()] if miss
-                  else [False] * (n + 1))
-        position_noise, heading_noise, two_pi = p.position_noise, p.heading_noise, 2 * math.pi
-        rows = np.asarray(poses).tolist()
-        robots = []
+        # Python floats from here (unboxed, once compiled): the same arithmetic as on numpy
+        # scalars, at a fraction of the cost per operation.
+        noise: list[float] = rng.standard_normal(3 * n + 2).tolist()
+        miss: float = p.detection_miss
+        misses: list[bool] = ([u < miss for u in rng.random(n + 1).tolist()] if miss
+                              else [False] * (n + 1))
+        position_noise: float = p.position_noise
+        heading_noise: float = p.heading_noise
+        rows: list[list[float]] = np.asarray(poses, dtype=np.float64).tolist()
+        robots: list[tuple[float, float, float] | None] = []
         for i in range(n):
             if misses[i]:
                 robots.append(None)
                 continue
-            x, y, theta = rows[i]
+            row = rows[i]
+            x: float = row[0]
+            y: float = row[1]
+            theta: float = row[2]
             robots.append((
                 x + position_noise * noise[3 * i],
                 y + position_noise * noise[3 * i + 1],
-                math.remainder(theta + heading_noise * noise[3 * i + 2], two_pi),
+                math.remainder(theta + heading_noise * noise[3 * i + 2], _TWO_PI),
             ))
-        ball = None if misses[n] else (
-            float(ball_xy[0] + p.ball_noise * noise[3 * n]),
-            float(ball_xy[1] + p.ball_noise * noise[3 * n + 1]),
-        )
+        ball: tuple[float, float] | None = None
+        if not misses[n]:
+            bx: float = float(ball_xy[0])
+            by: float = float(ball_xy[1])
+            ball_noise: float = p.ball_noise
+            ball = (bx + ball_noise * noise[3 * n], by + ball_noise * noise[3 * n + 1])
         latency = p.latency_ms
         if p.jitter_ms:
-            if self._draws_rng is not rng:  # set up for this generator once
-                self._draws, self._draws_rng = integer_draws(rng), rng
-            latency += self._draws(p.jitter_ms + 1)  # int(rng.integers(0, jitter + 1))
+            latency += draws(p.jitter_ms + 1)  # int(rng.integers(0, jitter + 1))
         arrival = max(now_ms + latency, self._last_arrival_ms)  # in order
         self._last_arrival_ms = arrival
         if not self._in_flight:
