@@ -98,6 +98,10 @@ class LinkChannel:
         self._wire_free_us = start - (-n_bytes * BITS_PER_BYTE * 1_000_000 // p.baud)
         self.bytes_sent += n_bytes
         rng = self.rng
+        draws = self._draws
+        if draws is None or self._draws_rng is not rng:  # set up for this generator once
+            draws = self._draws = integer_draws(rng)
+            self._draws_rng = rng
         if p.dies_after_ms is not None:
             death = self.death_us
             if death[0] == NEVER_US:  # the first write since reset, either way
@@ -106,12 +110,12 @@ class LinkChannel:
                 self.alive = False
         if p.burst_start:
             # Gilbert-Elliott: the chain steps once per write, then the state's loss applies.
-            self.in_burst = (rng.random() >= p.burst_end if self.in_burst
-                             else rng.random() < p.burst_start)
+            self.in_burst = (draws.random() >= p.burst_end if self.in_burst
+                             else draws.random() < p.burst_start)
             loss = p.burst_loss if self.in_burst else p.loss
         else:
             loss = p.loss
-        if not self.alive or (loss and rng.random() < loss):
+        if not self.alive or (loss and draws.random() < loss):  # rng.random()
             self.writes_lost += 1
             return
         if p.corruption:
@@ -125,10 +129,6 @@ class LinkChannel:
                 self.bytes_corrupted += int(hit.size)
         latency_ms = p.latency_ms
         if p.jitter_ms:
-            draws = self._draws
-            if draws is None or self._draws_rng is not rng:  # set up for this generator once
-                draws = self._draws = integer_draws(rng)
-                self._draws_rng = rng
             latency_ms += draws(p.jitter_ms + 1)  # int(rng.integers(0, jitter + 1))
         latency_us = 1000 * latency_ms
         arrival = self._wire_free_us + latency_us

@@ -1,14 +1,17 @@
-"""``Generator.integers`` for one small integer at a time, without its per-call overhead.
+"""``Generator.integers`` for one small integer at a time, and ``Generator.random`` for one
+double, without their per-call overhead.
 
-The links draw a jitter for every radio write (about nine a tick with four robots), and
-``int(rng.integers(0, n))`` spends over a microsecond there in argument handling and in
-numpy's dispatch, far more than the draw. :func:`integer_draws` returns a function that
-gives the very same integers from the very same bit-generator state, draw for draw: numpy
-takes such an integer (n up to 2**32 - 1) from one 32-bit output of the bit generator by
-Lemire's multiply-and-reject method, and so does this, through the bit generator's public
-cffi interface. It checks once per bit-generator type that it reproduces numpy, and
-otherwise (or with no cffi) just calls ``rng.integers``. The function pickles and deep-copies
-as the same function of the copied generator (an env copies exactly, see ``ubot_env.world``).
+The links draw a jitter and a loss for every radio write (about nine a tick with four
+robots), and ``int(rng.integers(0, n))`` spends over a microsecond there in argument
+handling and in numpy's dispatch, far more than the draw. :func:`integer_draws` returns a
+function that gives the very same integers from the very same bit-generator state, draw for
+draw: numpy takes such an integer (n up to 2**32 - 1) from one 32-bit output of the bit
+generator by Lemire's multiply-and-reject method, and so does this, through the bit
+generator's public cffi interface; its ``random()`` is the bit generator's ``next_double``,
+which is what ``rng.random()`` returns. It checks once per bit-generator type that it
+reproduces numpy, and otherwise (or with no cffi) just calls ``rng.integers`` and
+``rng.random``. The function pickles and deep-copies as the same function of the copied
+generator (an env copies exactly, see ``ubot_env.world``).
 """
 
 from __future__ import annotations
@@ -34,16 +37,29 @@ class IntegerDraws:
     back included, travels with it). The draw is the call itself, not a call on to a
     closure: the links make one per radio write."""
 
-    __slots__ = ("rng", "_next_uint32", "_state")
+    __slots__ = ("rng", "_next_uint32", "_next_double", "_state")
 
     def __init__(self, rng: np.random.Generator, check: bool = True) -> None:
         """``check=False`` takes the cffi interface untested (``_reproduces_numpy`` does)."""
         self.rng = rng
-        self._next_uint32: Any = None  # None: numpy's own rng.integers
+        self._next_uint32: Any = None  # None: numpy's own rng.integers and rng.random
+        self._next_double: Any = None
         self._state: Any = None
         if not check or _reproduces_numpy(type(rng.bit_generator)):
             interface = rng.bit_generator.cffi
             self._next_uint32, self._state = interface.next_uint32, interface.state
+            self._next_double = interface.next_double
+
+    def random(self) -> float:
+        """``rng.random()``: one double in [0, 1), the same one from the same state. numpy
+        takes it from the bit generator's ``next_double`` (``random_standard_uniform``), and
+        so does this, without the Generator method's argument handling (the links draw one
+        per radio write, the camera one per frame)."""
+        next_double = self._next_double
+        if next_double is None:
+            return float(self.rng.random())
+        value: float = next_double(self._state)
+        return value
 
     def __call__(self, n: int) -> int:
         next_uint32 = self._next_uint32
@@ -80,6 +96,8 @@ def _reproduces_numpy(kind: type[np.random.BitGenerator]) -> bool:
         if draw(n) != int(theirs.integers(0, n)):
             return False  # pragma: no cover
         if k % 7 == 0 and ours.random() != theirs.random():
+            return False  # pragma: no cover
+        if k % 5 == 0 and draw.random() != theirs.random():
             return False  # pragma: no cover
     # And both generators left in the same state (32-bit halves held back included).
     return (np.array_equal(ours.integers(0, 1000, 9), theirs.integers(0, 1000, 9))
