@@ -25,7 +25,7 @@ from mypy_extensions import mypyc_attr
 from controllers.ball import BallHandler
 from controllers.config import TASK_NAMES, WHEEL_LOOPS, FirmwareConfig
 from controllers.fusion import VisionDelayLog
-from controllers.hal import Hal
+from controllers.hal import Hal, native_hal
 from controllers.kinematics import wrap_angle
 from controllers.link import FrameParser, RobotFrame
 from controllers.motion import PositionController
@@ -83,7 +83,7 @@ class Firmware:
     __slots__ = (
         "_hal", "_config", "_period_s", "_age_offset_ms", "_scheduler", "_meter", "_odometry",
         "_log", "_position", "_wheel_pids", "_pids", "_ball", "_parser", "_tuning",
-        "_pending_vision", "_inbox", "_link_read", "_millis", "_x", "_y",
+        "_pending_vision", "_inbox", "_x", "_y",
         "_theta", "_target_x", "_target_y", "_target_theta", "_commanded", "_target_commanded",
         "_sp1", "_sp2", "_sp3", "_duties", "_position_ms", "_wheel_ms", "_watchdog_ms",
         "_last_command_ms", "_stopped", "_watchdog_trips", "_reckoned_ms",
@@ -91,7 +91,8 @@ class Firmware:
 
     def __init__(self, hal: Hal, config: FirmwareConfig | None = None) -> None:
         cfg = FirmwareConfig() if config is None else config
-        self._hal = hal
+        # Called natively when compiled (SimHal is a NativeHal; any other Hal is wrapped).
+        self._hal = native_hal(hal)
         self._config = cfg
         self._period_s = cfg.timing.period_s
         self._age_offset_ms = cfg.fusion.age_offset_ms
@@ -128,9 +129,6 @@ class Firmware:
         self._stopped = False  # the watchdog has stopped the motors
         self._watchdog_trips = 0
         self._scheduler = Scheduler(self._task_table(), cfg.timing.tick_ms)
-        # Bound once: tick() runs at every tick (the scheduler's tick is a native call).
-        self._link_read = hal.link_read
-        self._millis = hal.millis
 
     def _task_table(self) -> tuple[Task, ...]:
         """Sec. 3: the eight tasks in the paper's order, each once per period."""
@@ -157,10 +155,11 @@ class Firmware:
         the link: frames are stamped with the tick they arrived at, so a vision age is
         counted from its packet's arrival, not from when the Process Command task gets to
         it (up to a period later)."""
-        data = self._link_read()
+        hal = self._hal
+        data = hal.link_read()
         if data:
             self._receive(data)
-        self._scheduler.tick(self._millis())
+        self._scheduler.tick(hal.millis())
 
     # --- read-only views ------------------------------------------------------------------
 

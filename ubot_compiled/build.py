@@ -35,6 +35,7 @@ COMPILED_MODULES = (
     "controllers.ball",
     "controllers.packets",  # the codec; its value classes stay in packet_types
     "controllers.link",
+    "controllers.hal",  # NativeHal: the firmware's calls to the simulator's HAL, native
     "controllers.firmware",
     "ubot_env.random_draws",  # the links' jitter: one draw per radio write
     "ubot_env.bluetooth_link",

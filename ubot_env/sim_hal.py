@@ -12,6 +12,7 @@ from typing import Final
 
 from mypy_extensions import mypyc_attr
 
+from controllers.hal import NativeHal
 from ubot_env.bluetooth_link import BluetoothLink
 from ubot_env.world import World
 
@@ -20,8 +21,9 @@ CLOCK_MASK: Final = 0xFFFFFFFF  # HAL_GetTick() is a uint32
 
 
 @mypyc_attr(serializable=True)  # pickles without calling __init__
-class SimHal:
-    """Implements ``controllers.hal.Hal`` for robot ``robot`` of ``world``."""
+class SimHal(NativeHal):
+    """Implements ``controllers.hal.Hal`` for robot ``robot`` of ``world`` (a ``NativeHal``:
+    the compiled firmware calls it natively)."""
 
     __slots__ = ("world", "robot", "link", "boot_ms", "_to_robot", "_to_server", "_clock")
 
