@@ -28,7 +28,7 @@ from controllers import Firmware, FirmwareConfig
 from controllers.config import Geometry
 from controllers.param_checks import ParameterError
 from teamserver.client import RobotClient
-from ubot_env.bluetooth_link import BluetoothLink, LinkParams
+from ubot_env.bluetooth_link import BluetoothLink, LinkChannel, LinkParams
 from ubot_env.params import RobotParams, WorldParams
 from ubot_env.sim_hal import SimHal
 from ubot_env.vision import NEVER_MS, VisionFrame, VisionProfile, VisionServer, vision_profile
@@ -213,6 +213,12 @@ class Arena:
         """What ``step`` calls, worked out once per episode rather than once per call."""
         self._client_links = list(zip(self.clients, (link.to_server for link in self.links),
                                       strict=True))
+        # The same, typed as RobotClients when every client is one (the usual case): the
+        # compiled substep then reads and calls them natively, not by name.
+        self._robot_clients: list[tuple[RobotClient, LinkChannel]] | None = (
+            [(client, channel) for client, channel in self._client_links
+             if isinstance(client, RobotClient)]
+            if all(isinstance(client, RobotClient) for client in self.clients) else None)
         self._firmware_ticks = [(fw, boot, tick) for fw, boot, tick
                                 in zip(self.firmwares, self.boot_ms, self._tick_ms, strict=True)]
         # From this time on, with every firmware ticking at every substep, all tick.
@@ -255,6 +261,7 @@ class Arena:
             self._plan_steps()  # someone replaced them since reset
         world, vision = self.world, self.vision
         clients = self._client_links
+        robot_clients = self._robot_clients
         now = self._clock.time_ms  # World.time_ms, read from its compiled clock
         if now >= vision.next_arrival_ms:
             for frame in vision.poll(now):
@@ -264,9 +271,14 @@ class Arena:
                 for (client, _), pose in zip(clients, frame.robots, strict=True):
                     client.on_vision(frame.capture_ms, pose)
         now_us = now * 1000
-        for client, from_robot in clients:
-            if now >= client.next_command_ms or now_us >= from_robot.next_arrival_us:
-                client.update(now)
+        if robot_clients is not None:  # the same loop, on RobotClients: native calls
+            for robot_client, channel in robot_clients:
+                if now >= robot_client.next_command_ms or now_us >= channel.next_arrival_us:
+                    robot_client.update(now)
+        else:
+            for client, from_robot in clients:
+                if now >= client.next_command_ms or now_us >= from_robot.next_arrival_us:
+                    client.update(now)
         if now >= self._all_booted_ms:
             for firmware in self.firmwares:  # Firmware.tick: a native call once compiled
                 firmware.tick()
