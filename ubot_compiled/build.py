@@ -46,6 +46,7 @@ COMPILED_MODULES = (
     "teamserver.observation",  # the vision tracks and the observation rows, every step
     "teamserver.state",
     "ubot_env.arena",
+    "ubot_env.reward_sums",  # the reward's terms, added at every tick
     "agents.geometry",  # the baseline team's decisions: the opponent of every training match
     "agents.baseline",
 )

@@ -42,7 +42,8 @@ from ubot_env.referee import (
     check_placement,
 )
 from ubot_env.render import BLUE, YELLOW, FieldRenderer, Ghost
-from ubot_env.rewards import REWARD_TERMS, RewardAccumulator, RewardWeights
+from ubot_env.reward_sums import RewardAccumulator
+from ubot_env.rewards import REWARD_TERMS, RewardWeights
 from ubot_env.vision import VisionProfile
 from ubot_env.world import WorldState
 
