@@ -47,7 +47,7 @@ class LinkChannel:
     """
 
     def __init__(self, params: LinkParams, rng: np.random.Generator) -> None:
-        self.params = params
+        self.params = params  # the setter below keeps the fields send() reads
         self.rng = rng
         self._draws_rng: np.random.Generator | None = None  # the generator _draws is for
         self._draws: IntegerDraws | None = None
@@ -64,6 +64,24 @@ class LinkChannel:
         self.writes_lost = 0
         self.bytes_corrupted = 0
         self.taps: list[Callable[[int, bytes], None]] = []
+
+    @property
+    def params(self) -> LinkParams:
+        return self._params
+
+    @params.setter
+    def params(self, params: LinkParams) -> None:
+        # The fields each write reads, kept native (a LinkParams field is a read by name).
+        self._params = params
+        self._baud = params.baud
+        self._latency_ms = params.latency_ms
+        self._jitter_ms = params.jitter_ms
+        self._loss = params.loss
+        self._corruption = params.corruption
+        self._burst_start = params.burst_start
+        self._burst_end = params.burst_end
+        self._burst_loss = params.burst_loss
+        self._dies_after_ms = params.dies_after_ms
 
     def reset(self, rng: np.random.Generator | None = None) -> None:
         if rng is not None:
@@ -91,35 +109,34 @@ class LinkChannel:
         if self.taps:
             for tap in self.taps:
                 tap(now_us, data)
-        p = self.params
         n_bytes = len(data)
         start = self._wire_free_us if self._wire_free_us > now_us else now_us
         # LinkParams.transmit_us, inline: two packets a period per robot come through here.
-        self._wire_free_us = start - (-n_bytes * BITS_PER_BYTE * 1_000_000 // p.baud)
+        self._wire_free_us = start - (-n_bytes * BITS_PER_BYTE * 1_000_000 // self._baud)
         self.bytes_sent += n_bytes
         rng = self.rng
         draws = self._draws
         if draws is None or self._draws_rng is not rng:  # set up for this generator once
             draws = self._draws = integer_draws(rng)
             self._draws_rng = rng
-        if p.dies_after_ms is not None:
+        if self._dies_after_ms is not None:
             death = self.death_us
             if death[0] == NEVER_US:  # the first write since reset, either way
-                death[0] = now_us + 1000 * p.dies_after_ms
+                death[0] = now_us + 1000 * self._dies_after_ms
             if now_us >= death[0]:
                 self.alive = False
-        if p.burst_start:
+        if self._burst_start:
             # Gilbert-Elliott: the chain steps once per write, then the state's loss applies.
-            self.in_burst = (draws.random() >= p.burst_end if self.in_burst
-                             else draws.random() < p.burst_start)
-            loss = p.burst_loss if self.in_burst else p.loss
+            self.in_burst = (draws.random() >= self._burst_end if self.in_burst
+                             else draws.random() < self._burst_start)
+            loss = self._burst_loss if self.in_burst else self._loss
         else:
-            loss = p.loss
+            loss = self._loss
         if not self.alive or (loss and draws.random() < loss):  # rng.random()
             self.writes_lost += 1
             return
-        if p.corruption:
-            hit = np.flatnonzero(rng.random(len(data)) < p.corruption)
+        if self._corruption:
+            hit = np.flatnonzero(rng.random(len(data)) < self._corruption)
             if hit.size:
                 raw = bytearray(data)
                 bits = rng.integers(0, 8, hit.size)
@@ -127,9 +144,9 @@ class LinkChannel:
                     raw[i] ^= 1 << int(b)
                 data = bytes(raw)
                 self.bytes_corrupted += int(hit.size)
-        latency_ms = p.latency_ms
-        if p.jitter_ms:
-            latency_ms += draws(p.jitter_ms + 1)  # int(rng.integers(0, jitter + 1))
+        latency_ms = self._latency_ms
+        if self._jitter_ms:
+            latency_ms += draws(self._jitter_ms + 1)  # int(rng.integers(0, jitter + 1))
         latency_us = 1000 * latency_ms
         arrival = self._wire_free_us + latency_us
         if arrival < self._last_arrival_us:  # a stream: in order
