@@ -87,13 +87,28 @@ class PlantClock:
         self.time_ms = self.substeps * self.substep_ms
 
 
-def space_quiet(space: Any) -> bool:
+@mypyc_attr(serializable=True)  # pickles without calling __init__ (World rebuilds it)
+class QuietSpace:
     """Whether ``cpSpaceStep`` alone now does all that pymunk's ``Space.step`` would do in
     ``space`` (a ``pymunk.Space``): pending adds and removes (only made inside collision
     callbacks), post-step callbacks, a mass check of newly added bodies, letting go of
-    removed shapes (collision handlers count: their callbacks may queue such work)."""
-    return not (space._handlers or space._post_step_callbacks or space._bodies_to_check
-                or space._removed_shapes or space.threaded)
+    removed shapes (collision handlers count: their callbacks may queue such work), and
+    the threaded solver. Call it. It holds the space's own containers of that work, which
+    pymunk fills and clears in place (a copied space is a new space: ``World`` makes a new
+    check for it), so a check reads no attribute by name but ``threaded``."""
+
+    __slots__ = ("_space", "_handlers", "_callbacks", "_to_check", "_removed")
+
+    def __init__(self, space: Any) -> None:
+        self._space = space
+        self._handlers: dict[Any, Any] = space._handlers
+        self._callbacks: dict[Any, Any] = space._post_step_callbacks
+        self._to_check: set[Any] = space._bodies_to_check
+        self._removed: dict[Any, Any] = space._removed_shapes
+
+    def __call__(self) -> bool:
+        return not (self._handlers or self._callbacks or self._to_check or self._removed
+                    or self._space.threaded)
 
 
 @mypyc_attr(serializable=True)  # pickles without calling __init__ (World rebuilds it)
@@ -101,15 +116,15 @@ class NativeSteps:
     """``World.step``'s compiled path, which the arena calls at every substep without
     ``World``'s interpreted frame: ``n`` substeps of the plant in one call of
     ``drivetrain.run_substeps_many`` on the world's row, then the clock, when the space
-    is quiet (``space_quiet``) and the world has made its row (``World.native_rows``).
+    is quiet (``QuietSpace``) and the world has made its row (``World.native_rows``).
     Otherwise :meth:`step` does nothing and says so, and ``World.step`` takes its own
     path. One object per world's buffers; ``World`` seats and forgets the row."""
 
-    __slots__ = ("_run", "_space", "_clock", "_rows", "_floats")
+    __slots__ = ("_run", "_quiet", "_clock", "_rows", "_floats")
 
-    def __init__(self, run: Any, space: Any, clock: PlantClock) -> None:
+    def __init__(self, run: Any, quiet: QuietSpace, clock: PlantClock) -> None:
         self._run = run  # drivetrain.run_substeps_many (a numba dispatcher)
-        self._space = space
+        self._quiet = quiet
         self._clock = clock
         self._rows: Any = None  # the (1, MANY_ROW) int64 row, or None until seated
         self._floats: Any = None  # its (1, 2) float row: dt, the ball's largest travel
@@ -127,7 +142,7 @@ class NativeSteps:
     def step(self, n: int) -> bool:
         """Step ``n`` substeps natively if it can (True), else nothing (False)."""
         rows = self._rows
-        if rows is None or not space_quiet(self._space):
+        if rows is None or not self._quiet():
             return False
         self._run(n, rows, self._floats)
         self._clock.stepped(n)

@@ -33,7 +33,7 @@ from ubot_env import drivetrain as dt_
 from ubot_env import space_snapshot
 from ubot_env.field import add_field
 from ubot_env.params import RobotParams, WorldParams
-from ubot_env.plant_port import NativeSteps, PlantClock, PlantPort, space_quiet
+from ubot_env.plant_port import NativeSteps, PlantClock, PlantPort, QuietSpace
 
 ROBOT_COLLISION = 10
 BALL_COLLISION = 11
@@ -70,10 +70,11 @@ class _NativeSpace:
     Python path.
     """
 
-    __slots__ = ("_space", "_keep", "table")
+    __slots__ = ("_space", "_keep", "table", "is_quiet")
 
     def __init__(self, space: pymunk.Space, forces: batch.Buffer, reads: batch.Buffer) -> None:
         self._space = space
+        self.is_quiet = QuietSpace(space)  # compiled: the stepping calls it every substep
         self.table: np.ndarray | None = None
         ffi, lib = getattr(batch, "ffi", None), getattr(batch, "lib", None)
         if ffi is None or lib is None:  # pragma: no cover - a pymunk without them
@@ -111,7 +112,7 @@ class _NativeSpace:
 
     def quiet(self) -> bool:
         """Whether ``cpSpaceStep`` alone now does all that ``Space.step`` would."""
-        return space_quiet(self._space)
+        return self.is_quiet()
 
 
 @dataclass(frozen=True)
@@ -244,7 +245,7 @@ class World:
         self._port = PlantPort(self._duties, self._dribbler, self._encoders, self._sensed)
         self._rows: tuple | None = None  # native_rows' cache
         # step()'s compiled path, which the arena calls itself; seated with the row.
-        self._steps = NativeSteps(dt_.run_substeps_many, self.space, self._clock)
+        self._steps = NativeSteps(dt_.run_substeps_many, self._native.is_quiet, self._clock)
         # What step() works with, in one tuple: one unpack beats a dozen attribute reads
         # when the arena steps one substep at a time.
         self._stepping = (self._bodies, self._layout, self.n_robots, self._wheel_c,
