@@ -61,3 +61,19 @@ def test_bad_link_values_fail_at_construction():
         LinkParams(loss=-0.1)
     with pytest.raises(ParameterError, match="LinkParams.baud"):
         LinkParams(baud=0)
+
+
+def test_new_params_take_effect_at_the_next_write():
+    """A channel keeps the fields a write reads; replacing ``params`` replaces them."""
+    ch = LinkChannel(LinkParams(jitter_ms=0), np.random.default_rng(3))
+    ch.send(0, PACKET)
+    assert ch.writes_lost == 0 and ch.params == LinkParams(jitter_ms=0)
+    ch.params = LinkParams(loss=1.0, latency_ms=50, jitter_ms=0)
+    ch.send(10**6, PACKET)
+    assert ch.writes_lost == 1
+    ch.params = LinkParams(latency_ms=50, jitter_ms=0)
+    ch.send(2 * 10**6, PACKET)
+    wire_us = -(-37 * 10 * 1_000_000 // LinkParams().baud)
+    assert ch.next_arrival_us == 10_000 + wire_us  # the first write, 10 ms latency
+    ch.receive(10**6)
+    assert ch.next_arrival_us == 2 * 10**6 + wire_us + 50_000

@@ -23,3 +23,18 @@ def test_the_same_integers_as_generator_integers(kind):
     for _ in range(9):
         assert int(ours.integers(0, 1000)) == int(theirs.integers(0, 1000))
     assert np.array_equal(ours.bit_generator.random_raw(9), theirs.bit_generator.random_raw(9))
+
+
+@pytest.mark.parametrize("kind", [np.random.PCG64, np.random.MT19937, np.random.Philox])
+def test_random_is_generator_random_draw_for_draw(kind):
+    """IntegerDraws.random: rng.random()'s double from the same state, interleaved with
+    integers and numpy's own draws (the links draw a loss and a jitter per write)."""
+    ours, theirs = np.random.Generator(kind(11)), np.random.Generator(kind(11))
+    draw = integer_draws(ours)
+    for k in range(3000):
+        assert draw.random() == theirs.random(), k
+        if k % 3 == 0:
+            assert draw(21) == int(theirs.integers(0, 21))
+        if k % 7 == 0:
+            assert np.array_equal(ours.random(4), theirs.random(4))
+    assert np.array_equal(ours.bit_generator.random_raw(9), theirs.bit_generator.random_raw(9))

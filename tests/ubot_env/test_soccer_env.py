@@ -426,3 +426,14 @@ def test_swapping_teams_and_turning_the_field_gives_the_same_trajectories_in_tea
                              ("yellow_0", "blue_0"), ("yellow_1", "blue_1")):
             np.testing.assert_allclose(ob[theirs], oa[mine], atol=1e-5,
                                        err_msg=f"step {step}: {theirs} in B vs {mine} in A")
+
+
+def test_the_reward_sums_refuse_rows_that_do_not_match():
+    from ubot_env.reward_sums import RewardAccumulator
+    from ubot_env.rewards import RewardWeights
+
+    acc = RewardAccumulator(RewardWeights(), np.array([1.0, 1.0, -1.0, -1.0]))
+    acc.tick([1.0, 0.0, 0.0, 0.0], np.zeros((4, 3)), 0.02)
+    assert acc.terms[0][3] == pytest.approx(0.02)
+    with pytest.raises(ValueError, match="4 robots"):
+        acc.tick([1.0, 0.0], np.zeros((4, 3)), 0.02)
