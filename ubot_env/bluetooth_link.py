@@ -29,7 +29,7 @@ import numpy as np
 from mypy_extensions import mypyc_attr
 
 from ubot_env.link_params import BITS_PER_BYTE, LinkParams  # noqa: F401 - re-exported
-from ubot_env.random_draws import IntegerDraws, integer_draws
+from ubot_env.random_draws import IntegerDraws, draws_for
 
 NEVER_US: Final = 1 << 62  # µs; "no bytes in flight", later than any simulation time
 
@@ -49,7 +49,6 @@ class LinkChannel:
     def __init__(self, params: LinkParams, rng: np.random.Generator) -> None:
         self.params = params  # the setter below keeps the fields send() reads
         self.rng = rng
-        self._draws_rng: np.random.Generator | None = None  # the generator _draws is for
         self._draws: IntegerDraws | None = None
         self._queue: deque[tuple[int, bytes]] = deque()  # (arrival µs, bytes)
         self._wire_free_us = 0
@@ -115,10 +114,7 @@ class LinkChannel:
         self._wire_free_us = start - (-n_bytes * BITS_PER_BYTE * 1_000_000 // self._baud)
         self.bytes_sent += n_bytes
         rng = self.rng
-        draws = self._draws
-        if draws is None or self._draws_rng is not rng:  # set up for this generator once
-            draws = self._draws = integer_draws(rng)
-            self._draws_rng = rng
+        draws = self._draws = draws_for(self._draws, rng)  # set up once per generator
         if self._dies_after_ms is not None:
             death = self.death_us
             if death[0] == NEVER_US:  # the first write since reset, either way

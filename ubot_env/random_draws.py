@@ -29,6 +29,13 @@ def integer_draws(rng: np.random.Generator) -> IntegerDraws:
     return IntegerDraws(rng)
 
 
+def draws_for(draws: IntegerDraws | None, rng: np.random.Generator) -> IntegerDraws:
+    """``draws`` while it draws from ``rng``, else new draws from ``rng``: for an owner
+    whose generator may be replaced (a reset with another ``rng``), set up once per
+    generator."""
+    return draws if draws is not None and draws.rng is rng else IntegerDraws(rng)
+
+
 class IntegerDraws:
     """``integer_draws(rng)``: a callable that pickles as itself for the unpickled ``rng``.
 

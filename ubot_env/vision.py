@@ -24,7 +24,7 @@ import numpy as np
 from mypy_extensions import mypyc_attr
 
 from teamserver.vision import VisionFrame  # noqa: F401 - re-exported: what the server delivers
-from ubot_env.random_draws import IntegerDraws, integer_draws
+from ubot_env.random_draws import IntegerDraws, draws_for
 from ubot_env.vision_profiles import (  # noqa: F401 - re-exported: the profiles' home
     VISION_PROFILES,
     VisionProfile,
@@ -51,7 +51,6 @@ class VisionServer:
         self.profile = vision_profile(profile)
         self.n_robots = n_robots
         self.rng = rng
-        self._draws_rng: np.random.Generator | None = None  # the generator _draws is for
         self._draws: IntegerDraws | None = None
         self._in_flight: deque[VisionFrame] = deque()
         self._frame = 0  # frames captured so far
@@ -88,10 +87,7 @@ class VisionServer:
         # Integer arithmetic: frame k is captured at epoch + floor(k·1000/fps) ms.
         self.next_capture_ms = self._epoch_ms + self._frame * 1000 // p.frame_rate
         rng = self.rng
-        draws = self._draws
-        if draws is None or self._draws_rng is not rng:  # set up for this generator once
-            draws = self._draws = integer_draws(rng)
-            self._draws_rng = rng
+        draws = self._draws = draws_for(self._draws, rng)  # set up once per generator
         if p.outage_ms and p.outage_start_ms is not None:
             since = now_ms - self._epoch_ms - p.outage_start_ms
             if 0 <= since < p.outage_ms:
