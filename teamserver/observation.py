@@ -16,8 +16,10 @@ command (target pose in the team frame, kick, dribbler) and back.
 from __future__ import annotations
 
 import math
+import types
 from collections import deque
 from dataclasses import dataclass
+from typing import Any, ClassVar, Final
 
 import numpy as np
 from mypy_extensions import mypyc_attr
@@ -251,32 +253,85 @@ class ObservationBuilder:
 
 
 @mypyc_attr(serializable=True)  # compiled: pickles without calling __init__
-@dataclass(frozen=True)
-class ObservedRobot:
-    """A robot as one team server sees it, in that team's frame."""
+class Record:
+    """What ``@dataclass(frozen=True)`` gave the small records below (:class:`ObservedRobot`,
+    :class:`TeamObservation`, :class:`TeamCommand`): equality and hashing by their fields
+    (:attr:`FIELDS`, in order), a repr that names them, fields that cannot be assigned, but
+    a native constructor. A frozen dataclass's ``__init__`` sets every field through
+    ``object.__setattr__``: about 1.6 µs an object, compiled or not, against 0.05 µs for
+    these (``Final`` fields, which the compiled class makes read-only), and a scripted
+    team's decisions build about twenty a match step. As plain Python (no compiled build)
+    a field can be set once, in ``__init__``, and never again. Pickles and copies are
+    built by the constructor, from the fields."""
 
-    x: float
-    y: float
-    theta: float
-    vx: float = 0.0
-    vy: float = 0.0
-    age: float = 0.0  # s since the information was captured (AGE_CAP: never)
-    possession: bool = False  # own robots' status packets only
+    FIELDS: ClassVar[tuple[str, ...]] = ()
+
+    def fields(self) -> tuple[Any, ...]:
+        """The fields' values, in :attr:`FIELDS`' order."""
+        return tuple(getattr(self, name) for name in self.FIELDS)
+
+    def __eq__(self, other: object) -> bool:
+        if type(other) is not type(self):
+            return NotImplemented
+        assert isinstance(other, Record)
+        return self.fields() == other.fields()
+
+    def __hash__(self) -> int:
+        return hash(self.fields())
+
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:  # pickled and copied by fields
+        return type(self), self.fields()
+
+    def __repr__(self) -> str:
+        shown = ", ".join(f"{name}={value!r}" for name, value in zip(
+            self.FIELDS, self.fields(), strict=True))
+        return f"{type(self).__name__}({shown})"
+
+
+def _set_once(record: Any, name: str, value: Any) -> None:
+    """A plain-Python record's ``__setattr__``: each field once (its ``__init__``)."""
+    if hasattr(record, name):
+        raise AttributeError(f"cannot assign to field {name!r}: {type(record).__name__} "
+                             f"is immutable")
+    object.__setattr__(record, name, value)
 
 
 @mypyc_attr(serializable=True)  # compiled: pickles without calling __init__
-@dataclass(frozen=True)
-class TeamObservation:
+class ObservedRobot(Record):
+    """A robot as one team server sees it, in that team's frame."""
+
+    FIELDS: ClassVar[tuple[str, ...]] = ("x", "y", "theta", "vx", "vy", "age", "possession")
+
+    def __init__(self, x: float, y: float, theta: float, vx: float = 0.0, vy: float = 0.0,
+                 age: float = 0.0, possession: bool = False) -> None:
+        self.x: Final = x
+        self.y: Final = y
+        self.theta: Final = theta
+        self.vx: Final = vx
+        self.vy: Final = vy
+        self.age: Final = age  # s since the information was captured (AGE_CAP: never)
+        self.possession: Final = possession  # own robots' status packets only
+
+
+@mypyc_attr(serializable=True)  # compiled: pickles without calling __init__
+class TeamObservation(Record):
     """:data:`OBSERVATION_FIELDS` decoded, in the team frame (SI units)."""
 
-    me: ObservedRobot  # from this robot's own status packet (fused pose)
-    mate: ObservedRobot  # from the mate's status packet
-    ball: ObservedRobot  # vision; theta is 0
-    vision: tuple[ObservedRobot, ObservedRobot, ObservedRobot, ObservedRobot]  # me, mate, opp0/1
-    goals_for: int
-    goals_against: int
-    time_left: float  # fraction of the match
-    since_restart: float = AGE_CAP  # s since the last kick-off or ball placement
+    FIELDS: ClassVar[tuple[str, ...]] = ("me", "mate", "ball", "vision", "goals_for",
+                                         "goals_against", "time_left", "since_restart")
+
+    def __init__(self, me: ObservedRobot, mate: ObservedRobot, ball: ObservedRobot,
+                 vision: tuple[ObservedRobot, ObservedRobot, ObservedRobot, ObservedRobot],
+                 goals_for: int, goals_against: int, time_left: float,
+                 since_restart: float = AGE_CAP) -> None:
+        self.me: Final = me  # from this robot's own status packet (fused pose)
+        self.mate: Final = mate  # from the mate's status packet
+        self.ball: Final = ball  # vision; theta is 0
+        self.vision: Final = vision  # me, mate, opp0, opp1
+        self.goals_for: Final = goals_for
+        self.goals_against: Final = goals_against
+        self.time_left: Final = time_left  # fraction of the match
+        self.since_restart: Final = since_restart  # s since the last kick-off or placement
 
 
 def _status_at(who: str) -> tuple[int, int, int, int, int, int]:
@@ -343,16 +398,25 @@ ACTION_SIZE = len(ACTION_FIELDS)
 
 
 @mypyc_attr(serializable=True)  # compiled: pickles without calling __init__
-@dataclass(frozen=True)
-class TeamCommand:
+class TeamCommand(Record):
     """An action decoded: what the team server sends one robot (team frame, SI)."""
 
-    x: float
-    y: float
-    theta: float
-    kick: str = "none"  # one of KICK_CHOICES
-    kick_force: int = 9  # 1..9
-    dribbler: bool = False
+    FIELDS: ClassVar[tuple[str, ...]] = ("x", "y", "theta", "kick", "kick_force", "dribbler")
+
+    def __init__(self, x: float, y: float, theta: float, kick: str = "none",
+                 kick_force: int = 9, dribbler: bool = False) -> None:
+        self.x: Final = x
+        self.y: Final = y
+        self.theta: Final = theta
+        self.kick: Final = kick  # one of KICK_CHOICES
+        self.kick_force: Final = kick_force  # 1..9
+        self.dribbler: Final = dribbler
+
+
+# Plain Python, not compiled: fields are set once. (getattr/setattr: the type checker that
+# compiles this module refuses a method read or assigned through the class.)
+if isinstance(getattr(Record, "fields"), types.FunctionType):  # noqa: B009
+    setattr(Record, "__setattr__", _set_once)  # noqa: B010
 
 
 @mypyc_attr(serializable=True)  # compiled: pickles without calling __init__
