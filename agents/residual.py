@@ -50,7 +50,7 @@ class ObservationScaler:
         self.scale = np.array([per_bound[f.bound] for f in OBSERVATION_FIELDS], np.float32)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        return (np.asarray(obs, np.float32) / self.scale).astype(np.float32)
+        return np.asarray(obs, np.float32) / self.scale  # float32 / float32: float32
 
 
 class ResidualPrior:

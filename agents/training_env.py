@@ -46,7 +46,6 @@ from agents.residual import (  # noqa: F401 (re-exported)
 )
 from agents.team import TeamPolicy, TeamSpec, codec_wish
 from ubot_env.referee import TEAMS, other_team
-from ubot_env.rewards import REWARD_TERMS
 from ubot_env.soccer import UbotSoccer2v2
 
 OpponentSpec = str | TeamPolicy | Callable[[], TeamPolicy]
@@ -128,16 +127,26 @@ class TeamEnv(gymnasium.Env):
             np.tile(low, (rows, 1)), np.tile(high, (rows, 1)), dtype=np.float32)
         self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (rows, ACTION_SIZE),
                                                  dtype=np.float32)
-        self.team = TEAMS[0]
+        self._set_team(TEAMS[0])
         # how the learner's actions are read (env_kwargs'); the opponent's, its own way
         codec = self.match.codec_of(TEAMS[0])
         self._learner_codec = (codec.relative, codec.reach or 1.0)
         self._observations: dict[str, np.ndarray] = {}
 
     # --- the learning team's view ----------------------------------------------------------
+    def _set_team(self, team: str) -> None:
+        """The learner plays ``team``; the names every step reads, worked out once."""
+        self.team = team
+        self._agents = (f"{team}_0", f"{team}_1")
+        opponent = other_team(team)
+        learning = (team, opponent) if self.self_play else (team,)
+        self._rows = tuple(f"{t}_{k}" for t in learning for k in range(ROBOTS_PER_TEAM))
+        self._row_teams = [a.rsplit("_", 1)[0] for a in self._rows]
+        self._opponent_agents = (f"{opponent}_0", f"{opponent}_1")
+
     @property
     def agents(self) -> tuple[str, str]:
-        return (f"{self.team}_0", f"{self.team}_1")
+        return self._agents
 
     @property
     def opponent_team(self) -> str:
@@ -150,12 +159,12 @@ class TeamEnv(gymnasium.Env):
     @property
     def rows(self) -> tuple[str, ...]:
         """The agent of each observation and action row."""
-        return tuple(f"{team}_{k}" for team in self.learning_teams
-                     for k in range(ROBOTS_PER_TEAM))
+        return self._rows
 
     def _own(self, observations: dict[str, np.ndarray]) -> np.ndarray:
-        obs = np.stack([observations[a] for a in self.rows]).astype(np.float32)
-        obs = self.scaler(obs) if self.scaler is not None else obs
+        rows = self._rows
+        obs = np.stack([observations[a] for a in rows])
+        obs = self.scaler(obs) if self.scaler is not None else obs.astype(np.float32)
         if self.residuals:
             proposals = [prior.propose({a: o for a, o in observations.items()
                                         if a.startswith(team)})
@@ -178,9 +187,9 @@ class TeamEnv(gymnasium.Env):
         observations, infos = self.match.reset(seed=seed, options=options)
         self.np_random = self.match.np_random  # the match owns the one generator
         if self.team_choice == "random":
-            self.team = TEAMS[int(self.np_random.integers(2))]
+            self._set_team(TEAMS[int(self.np_random.integers(2))])
         else:
-            self.team = self.team_choice
+            self._set_team(self.team_choice)
         opponent_seed = int(self.np_random.integers(2**31))
         for team in self.learning_teams:
             self.match.set_codec(team, *self._learner_codec)
@@ -204,37 +213,38 @@ class TeamEnv(gymnasium.Env):
                              f"got {action.shape}")
         actions: dict[str, Any] = {}
         if self.opponent is not None:
-            theirs = {a: o for a, o in self._observations.items()
-                      if a.startswith(self.opponent_team)}
+            observations = self._observations
+            theirs = {a: observations[a] for a in self._opponent_agents if a in observations}
             actions.update(self.opponent.act(theirs))
-            strays = set(actions) - set(theirs)
-            if strays:
+            if not actions.keys() <= theirs.keys():
+                strays = set(actions) - set(theirs)
                 raise ValueError(f"the opponent {type(self.opponent).__name__} returned "
                                  f"actions for agents not its own: {sorted(strays)}")
         if self.residuals:
             action = np.concatenate([
                 prior.apply(action[k * ROBOTS_PER_TEAM:(k + 1) * ROBOTS_PER_TEAM])
                 for k, prior in enumerate(self.residuals)])
-        for row, agent in enumerate(self.rows):
+        rows = self._rows
+        for row, agent in enumerate(rows):
             actions[agent] = action[row]
         observations, rewards, terminated, truncated, infos = self.match.step(actions)
         self._observations = observations
-        me = self.agents
-        agent_rewards = np.array([rewards[a] for a in self.rows])
+        me = self._agents
+        agent_rewards = np.array([rewards[a] for a in rows])
         info = self._info(infos, agent_rewards)
         # The learner's team's mean (in self-play the other team's rows have their own).
         return (self._own(observations), float(agent_rewards[:ROBOTS_PER_TEAM].mean()),
                 bool(terminated[me[0]]), bool(truncated[me[0]]), info)
 
     def _info(self, infos: dict, agent_rewards: np.ndarray) -> dict:
-        me = self.agents
-        terms = np.array([[infos[a]["reward_terms"][t] for t in REWARD_TERMS]
-                          for a in self.rows])
-        blue, yellow = infos[me[0]]["score"]
+        # the match's terms come keyed in REWARD_TERMS' order (its reward sums' rows)
+        terms = np.array([list(infos[a]["reward_terms"].values()) for a in self._rows])
+        mine = infos[self._agents[0]]
+        blue, yellow = mine["score"]
         score = (blue, yellow) if self.team == "blue" else (yellow, blue)
-        return {"team": self.team, "row_teams": [a.rsplit("_", 1)[0] for a in self.rows],
+        return {"team": self.team, "row_teams": list(self._row_teams),
                 "agent_rewards": agent_rewards, "reward_terms": terms, "score": score,
-                "events": infos[me[0]]["events"], "match_time_s": infos[me[0]]["match_time_s"]}
+                "events": mine["events"], "match_time_s": mine["match_time_s"]}
 
     def current_observation(self) -> np.ndarray:
         """The observation the learner's rows have now (what the last reset or step gave)."""

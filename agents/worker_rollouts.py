@@ -221,13 +221,17 @@ def play_segments(envs: list, spec: bytes, weights: bytes, steps: int, gamma: fl
                                                   "values", "log_probs", "dones", "infos")}
                                  for _ in envs]
     episode_start = [np.asarray(start, dtype=np.float32) for start in starts]
+    flags = {done: (np.full(robots, done), np.full(robots, float(done), np.float32))
+             for done in (False, True)}  # never written to: shared by the steps' rows
+    slices = [slice(k * robots, (k + 1) * robots) for k in range(len(envs))]
+    lows, highs = np.tile(low, (len(envs), 1)), np.tile(high, (len(envs), 1))
     for _ in range(steps):
         actions, values, log_probs = decide(np.concatenate(obs))
+        clipped = np.minimum(np.maximum(actions, lows), highs)  # np.clip's, for less
         for k, env in enumerate(envs):
-            rows = slice(k * robots, (k + 1) * robots)
-            new_obs, _, terminated, truncated, info = env.step(
-                np.clip(actions[rows], low, high))
-            rewards = np.asarray(info["agent_rewards"][:robots], np.float32)
+            rows = slices[k]
+            new_obs, _, terminated, truncated, info = env.step(clipped[rows])
+            rewards = info["agent_rewards"][:robots].astype(np.float32)
             done = terminated or truncated
             stat = stats[k]
             stat["r"] += rewards
@@ -250,10 +254,10 @@ def play_segments(envs: list, spec: bytes, weights: bytes, steps: int, gamma: fl
             mine["starts"].append(episode_start[k])
             mine["values"].append(values[rows])
             mine["log_probs"].append(log_probs[rows])
-            mine["dones"].append(np.full(robots, done))
+            mine["dones"].append(flags[done][0])
             mine["infos"].append(infos)
             obs[k] = new_obs
-            episode_start[k] = np.full(robots, float(done), np.float32)
+            episode_start[k] = flags[done][1]
     results = []
     for k, mine in enumerate(out):
         result = {key: np.stack(v) for key, v in mine.items() if key != "infos"}
@@ -266,7 +270,10 @@ def _robot_infos(info: dict, robots: int, cut_off: bool) -> list[dict]:
     """One info per robot, as ``SharedPolicyVecEnv.step_wait`` gives them."""
     from agents.training_env import robot_info
 
-    return [{**robot_info(info, r), "TimeLimit.truncated": cut_off} for r in range(robots)]
+    infos = [robot_info(info, r) for r in range(robots)]
+    for mine in infos:
+        mine["TimeLimit.truncated"] = cut_off
+    return infos
 
 
 __all__ = ["use_rollout_workers", "collect_in_workers", "play_segment", "play_segments"]
