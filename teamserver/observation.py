@@ -15,11 +15,12 @@ command (target pose in the team frame, kick, dribbler) and back.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import types
 from collections import deque
 from dataclasses import dataclass
-from typing import Any, ClassVar, Final
+from typing import Any, Final, cast
 
 import numpy as np
 from mypy_extensions import mypyc_attr
@@ -252,86 +253,80 @@ class ObservationBuilder:
         return obs
 
 
-@mypyc_attr(serializable=True)  # compiled: pickles without calling __init__
 class Record:
-    """What ``@dataclass(frozen=True)`` gave the small records below (:class:`ObservedRobot`,
-    :class:`TeamObservation`, :class:`TeamCommand`): equality and hashing by their fields
-    (:attr:`FIELDS`, in order), a repr that names them, fields that cannot be assigned, but
-    a native constructor. A frozen dataclass's ``__init__`` sets every field through
-    ``object.__setattr__``: about 1.6 µs an object, compiled or not, against 0.05 µs for
-    these (``Final`` fields, which the compiled class makes read-only), and a scripted
-    team's decisions build about twenty a match step. As plain Python (no compiled build)
-    a field can be set once, in ``__init__``, and never again. Pickles and copies are
-    built by the constructor, from the fields."""
+    """The base of the small records below (:class:`ObservedRobot`, :class:`TeamObservation`,
+    :class:`TeamCommand`): dataclasses, equal and hashed by their fields as frozen ones
+    are, their fields ``Final``, but built by a written-out ``__init__``. A frozen
+    dataclass's generated ``__init__`` sets every field through ``object.__setattr__``:
+    about 1.6 µs an object, compiled or not, against 0.05 µs for these compiled (whose
+    ``Final`` fields the compiled class makes read-only), and a scripted team's decisions
+    build about twenty a match step. As plain Python (no compiled build) a field can be set
+    once, in ``__init__``, and never again. ``dataclasses.replace``, ``fields`` and
+    ``asdict`` work on them as on any dataclass; pickles and copies are built by the
+    constructor, from the fields."""
 
-    FIELDS: ClassVar[tuple[str, ...]] = ()
-
-    def fields(self) -> tuple[Any, ...]:
-        """The fields' values, in :attr:`FIELDS`' order."""
-        return tuple(getattr(self, name) for name in self.FIELDS)
-
-    def __eq__(self, other: object) -> bool:
-        if type(other) is not type(self):
-            return NotImplemented
-        assert isinstance(other, Record)
-        return self.fields() == other.fields()
-
-    def __hash__(self) -> int:
-        return hash(self.fields())
-
-    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:  # pickled and copied by fields
-        return type(self), self.fields()
-
-    def __repr__(self) -> str:
-        shown = ", ".join(f"{name}={value!r}" for name, value in zip(
-            self.FIELDS, self.fields(), strict=True))
-        return f"{type(self).__name__}({shown})"
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        fields = dataclasses.fields(cast(Any, self))  # each subclass is a dataclass
+        return type(self), tuple(getattr(self, f.name) for f in fields)
 
 
 def _set_once(record: Any, name: str, value: Any) -> None:
     """A plain-Python record's ``__setattr__``: each field once (its ``__init__``)."""
-    if hasattr(record, name):
+    if name in record.__dict__:
         raise AttributeError(f"cannot assign to field {name!r}: {type(record).__name__} "
                              f"is immutable")
     object.__setattr__(record, name, value)
 
 
-@mypyc_attr(serializable=True)  # compiled: pickles without calling __init__
+@dataclass(init=False, unsafe_hash=True)
 class ObservedRobot(Record):
     """A robot as one team server sees it, in that team's frame."""
 
-    FIELDS: ClassVar[tuple[str, ...]] = ("x", "y", "theta", "vx", "vy", "age", "possession")
+    x: Final[float]
+    y: Final[float]
+    theta: Final[float]
+    vx: Final[float]
+    vy: Final[float]
+    age: Final[float]  # s since the information was captured (AGE_CAP: never)
+    possession: Final[bool]  # own robots' status packets only
 
     def __init__(self, x: float, y: float, theta: float, vx: float = 0.0, vy: float = 0.0,
                  age: float = 0.0, possession: bool = False) -> None:
-        self.x: Final = x
-        self.y: Final = y
-        self.theta: Final = theta
-        self.vx: Final = vx
-        self.vy: Final = vy
-        self.age: Final = age  # s since the information was captured (AGE_CAP: never)
-        self.possession: Final = possession  # own robots' status packets only
+        self.x = x
+        self.y = y
+        self.theta = theta
+        self.vx = vx
+        self.vy = vy
+        self.age = age
+        self.possession = possession
 
 
-@mypyc_attr(serializable=True)  # compiled: pickles without calling __init__
+@dataclass(init=False, unsafe_hash=True)
 class TeamObservation(Record):
     """:data:`OBSERVATION_FIELDS` decoded, in the team frame (SI units)."""
 
-    FIELDS: ClassVar[tuple[str, ...]] = ("me", "mate", "ball", "vision", "goals_for",
-                                         "goals_against", "time_left", "since_restart")
+    me: Final[ObservedRobot]  # from this robot's own status packet (fused pose)
+    mate: Final[ObservedRobot]  # from the mate's status packet
+    ball: Final[ObservedRobot]  # vision; theta is 0
+    # the latest detections of me, mate, opp0, opp1
+    vision: Final[tuple[ObservedRobot, ObservedRobot, ObservedRobot, ObservedRobot]]
+    goals_for: Final[int]
+    goals_against: Final[int]
+    time_left: Final[float]  # fraction of the match
+    since_restart: Final[float]  # s since the last kick-off or ball placement
 
     def __init__(self, me: ObservedRobot, mate: ObservedRobot, ball: ObservedRobot,
                  vision: tuple[ObservedRobot, ObservedRobot, ObservedRobot, ObservedRobot],
                  goals_for: int, goals_against: int, time_left: float,
                  since_restart: float = AGE_CAP) -> None:
-        self.me: Final = me  # from this robot's own status packet (fused pose)
-        self.mate: Final = mate  # from the mate's status packet
-        self.ball: Final = ball  # vision; theta is 0
-        self.vision: Final = vision  # me, mate, opp0, opp1
-        self.goals_for: Final = goals_for
-        self.goals_against: Final = goals_against
-        self.time_left: Final = time_left  # fraction of the match
-        self.since_restart: Final = since_restart  # s since the last kick-off or placement
+        self.me = me
+        self.mate = mate
+        self.ball = ball
+        self.vision = vision
+        self.goals_for = goals_for
+        self.goals_against = goals_against
+        self.time_left = time_left
+        self.since_restart = since_restart
 
 
 def _status_at(who: str) -> tuple[int, int, int, int, int, int]:
@@ -397,25 +392,28 @@ ACTION_FIELDS = (
 ACTION_SIZE = len(ACTION_FIELDS)
 
 
-@mypyc_attr(serializable=True)  # compiled: pickles without calling __init__
+@dataclass(init=False, unsafe_hash=True)
 class TeamCommand(Record):
     """An action decoded: what the team server sends one robot (team frame, SI)."""
 
-    FIELDS: ClassVar[tuple[str, ...]] = ("x", "y", "theta", "kick", "kick_force", "dribbler")
+    x: Final[float]
+    y: Final[float]
+    theta: Final[float]
+    kick: Final[str]  # one of KICK_CHOICES
+    kick_force: Final[int]  # 1..9
+    dribbler: Final[bool]
 
     def __init__(self, x: float, y: float, theta: float, kick: str = "none",
                  kick_force: int = 9, dribbler: bool = False) -> None:
-        self.x: Final = x
-        self.y: Final = y
-        self.theta: Final = theta
-        self.kick: Final = kick  # one of KICK_CHOICES
-        self.kick_force: Final = kick_force  # 1..9
-        self.dribbler: Final = dribbler
+        self.x = x
+        self.y = y
+        self.theta = theta
+        self.kick = kick
+        self.kick_force = kick_force
+        self.dribbler = dribbler
 
 
-# Plain Python, not compiled: fields are set once. (getattr/setattr: the type checker that
-# compiles this module refuses a method read or assigned through the class.)
-if isinstance(getattr(Record, "fields"), types.FunctionType):  # noqa: B009
+if isinstance(getattr(Record, "__reduce__"), types.FunctionType):  # noqa: B009
     setattr(Record, "__setattr__", _set_once)  # noqa: B010
 
 
@@ -484,4 +482,4 @@ class ActionCodec:
                       (-1.0, 0.0, 1.0)[KICK_CHOICES.index(command.kick)],
                       (command.kick_force - 1) / 4 - 1, 1.0 if command.dribbler else -1.0],
                      dtype=np.float32)
-        return np.clip(a, -1.0, 1.0)
+        return _clip(a, -1.0, 1.0, out=a)  # np.clip's ufunc, without its wrappers
