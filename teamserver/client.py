@@ -62,6 +62,50 @@ class Transport(Protocol):
 
 
 @mypyc_attr(serializable=True)  # pickles without calling __init__
+class NativeTransport:
+    """``Transport`` as a base class, for transports that mypyc compiles beside the client
+    (the simulator's ``ubot_env.arena.LinkEnd``): the compiled client calls a subclass's
+    methods natively, where a call through the Protocol goes by name through the
+    interpreter's machinery (a client makes two or three transport calls at every update,
+    up to 500 updates a second). Any other ``Transport`` reaches the client wrapped by
+    :func:`native_transport`, which calls it through; the behaviour is the same either way."""
+
+    def write(self, data: bytes) -> None:
+        raise NotImplementedError
+
+    def read(self) -> bytes:
+        raise NotImplementedError
+
+    def ready(self) -> bool:
+        raise NotImplementedError
+
+
+@mypyc_attr(serializable=True)  # pickles without calling __init__
+class _ThroughTransport(NativeTransport):
+    """Any ``Transport`` (a serial port, a test fake) as a ``NativeTransport``: every call
+    goes on to it unchanged."""
+
+    __slots__ = ("transport",)
+
+    def __init__(self, transport: Transport) -> None:
+        self.transport = transport
+
+    def write(self, data: bytes) -> None:
+        self.transport.write(data)
+
+    def read(self) -> bytes:
+        return self.transport.read()
+
+    def ready(self) -> bool:
+        return self.transport.ready()
+
+
+def native_transport(transport: Transport) -> NativeTransport:
+    """``transport`` itself when it is a ``NativeTransport``, otherwise wrapped as one."""
+    return transport if isinstance(transport, NativeTransport) else _ThroughTransport(transport)
+
+
+@mypyc_attr(serializable=True)  # pickles without calling __init__
 @dataclass
 class ClientCounters:
     commands_sent: int = 0
@@ -91,10 +135,21 @@ class RobotClient:
         if not isinstance(command_rate, int) or not 1 <= command_rate <= 1000:
             raise ValueError(f"command_rate must be an integer in 1..1000 (got {command_rate!r})")
         self.robot_id = robot_id
-        self.transport = transport
+        self._transport = transport
+        self._pipe = native_transport(transport)  # what the calls go through
         self.command_rate = command_rate
         self.link_latency_ms = link_latency_ms
         self.reset(0)
+
+    @property
+    def transport(self) -> Transport:
+        """The byte pipe to the robot, as it was given."""
+        return self._transport
+
+    @transport.setter
+    def transport(self, transport: Transport) -> None:
+        self._transport = transport
+        self._pipe = native_transport(transport)
 
     def reset(self, now_ms: int) -> None:
         """Forget everything about the last episode; the schedule restarts at ``now_ms``."""
@@ -129,7 +184,7 @@ class RobotClient:
 
     def send_raw(self, data: bytes) -> None:
         """Write other frames (tuning requests) on the same link, between commands."""
-        self.transport.write(data)
+        self._pipe.write(data)
 
     def set_ball(self, dribbler: int | None = None, kick_force: int | None = None,
                  kick: str | None = None) -> None:
@@ -172,7 +227,8 @@ class RobotClient:
     # --- the link -------------------------------------------------------------------------
     def update(self, now_ms: int) -> None:
         """Read what came back; send a command if one is due and the radio has room."""
-        data = self.transport.read()
+        pipe = self._pipe
+        data = pipe.read()
         for frame in self.parser.feed(data) if data else ():
             if isinstance(frame, StatusPacket):
                 self.status = frame
@@ -183,7 +239,7 @@ class RobotClient:
                 self.tuning.handle(frame)
         if now_ms < self.next_command_ms:
             return
-        if not self.transport.ready():
+        if not pipe.ready():
             self.counters.commands_skipped_busy += 1
             return
         self._sent += 1
@@ -192,7 +248,7 @@ class RobotClient:
         while self.next_command_ms <= now_ms:
             self._sent += 1
             self.next_command_ms = self._epoch_ms + self._sent * 1000 // self.command_rate
-        self.transport.write(self._command(now_ms))
+        pipe.write(self._command(now_ms))
         self.counters.commands_sent += 1
 
     def _echoed(self, status: StatusPacket) -> BallIntent:

@@ -27,7 +27,7 @@ from mypy_extensions import mypyc_attr
 from controllers import Firmware, FirmwareConfig
 from controllers.config import Geometry
 from controllers.param_checks import ParameterError
-from teamserver.client import RobotClient
+from teamserver.client import NativeTransport, RobotClient
 from ubot_env.bluetooth_link import BluetoothLink, LinkChannel, LinkParams
 from ubot_env.params import RobotParams, WorldParams
 from ubot_env.sim_hal import SimHal
@@ -62,8 +62,9 @@ class ArenaClient(Protocol):
 
 
 @mypyc_attr(serializable=True)  # pickles without calling __init__
-class LinkEnd:
-    """The team server's end of one robot's link, as a ``team_server.Transport``.
+class LinkEnd(NativeTransport):
+    """The team server's end of one robot's link, as a ``teamserver.client.Transport``
+    (a ``NativeTransport``: the compiled client calls it natively).
 
     Like ``SimHal`` it reads the world's clock from its compiled ``PlantClock``: the
     client calls these for every command and status packet."""
