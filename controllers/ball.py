@@ -2,7 +2,7 @@
 
 from mypy_extensions import mypyc_attr
 
-from controllers.hal import Hal
+from controllers.hal import NativeHal
 from controllers.packets import KICK_NONE, KICK_NOW, KICK_ON_BALL
 
 DRIBBLER_DIGITS = 9  # the packet's dribbler digit 0..9 maps to duty digit / 9
@@ -40,8 +40,9 @@ class BallHandler:
         self._fire = kicks and kick_command == KICK_NOW
         self._armed = kicks and kick_command == KICK_ON_BALL
 
-    def run(self, hal: Hal) -> None:
-        """One period: read the ball sensor, drive the dribbler, fire the kicker if due."""
+    def run(self, hal: NativeHal) -> None:
+        """One period: read the ball sensor, drive the dribbler, fire the kicker if due
+        (``hal``: the firmware's, native; any other ``Hal`` through ``native_hal``)."""
         self.possession = possession = hal.read_ball_sensor()
         hal.set_dribbler(self.dribbler / DRIBBLER_DIGITS)
         if self._fire or (self._armed and possession):

@@ -269,8 +269,13 @@ class Arena:
                 self.latest_frame = frame
                 for listener in self.frame_listeners:
                     listener(frame)
-                for (client, _), pose in zip(clients, frame.robots, strict=True):
-                    client.on_vision(frame.capture_ms, pose)
+                if robot_clients is not None:  # native calls, as below
+                    for (robot_client, _), pose in zip(robot_clients, frame.robots,
+                                                       strict=True):
+                        robot_client.on_vision(frame.capture_ms, pose)
+                else:
+                    for (client, _), pose in zip(clients, frame.robots, strict=True):
+                        client.on_vision(frame.capture_ms, pose)
         now_us = now * 1000
         if robot_clients is not None:  # the same loop, on RobotClients: native calls
             for robot_client, channel in robot_clients:

@@ -1,6 +1,7 @@
 """The Ball Handling Control task on its own."""
 
 from controllers.ball import BallHandler
+from controllers.hal import native_hal
 from controllers.packets import KICK_NONE, KICK_NOW, KICK_ON_BALL
 
 
@@ -25,7 +26,7 @@ def test_dribbler_duty_is_the_digit_over_nine() -> None:
     handler = BallHandler()
     for digit in range(10):
         handler.command(0, KICK_NONE, digit)
-        handler.run(hal)  # type: ignore[arg-type]
+        handler.run(native_hal(hal))  # type: ignore[arg-type]
         assert hal.dribbler == digit / 9
 
 
@@ -34,7 +35,7 @@ def test_kick_now_fires_on_the_next_run_only() -> None:
     handler = BallHandler()
     handler.command(4, KICK_NOW, 0)
     for _ in range(5):
-        handler.run(hal)  # type: ignore[arg-type]
+        handler.run(native_hal(hal))  # type: ignore[arg-type]
     assert hal.kicks == [4]
     assert handler.kick_command == KICK_NOW  # still reported as the last command
 
@@ -44,11 +45,11 @@ def test_kick_on_ball_stays_armed_until_the_ball_arrives() -> None:
     handler = BallHandler()
     handler.command(8, KICK_ON_BALL, 5)
     for _ in range(5):
-        handler.run(hal)  # type: ignore[arg-type]
+        handler.run(native_hal(hal))  # type: ignore[arg-type]
     assert handler.armed and hal.kicks == [] and not handler.possession
     hal.ball = True
-    handler.run(hal)  # type: ignore[arg-type]
-    handler.run(hal)  # type: ignore[arg-type]
+    handler.run(native_hal(hal))  # type: ignore[arg-type]
+    handler.run(native_hal(hal))  # type: ignore[arg-type]
     assert hal.kicks == [8] and not handler.armed and handler.possession
 
 
@@ -58,7 +59,7 @@ def test_a_new_command_overwrites_a_pending_kick() -> None:
     handler.command(8, KICK_ON_BALL, 0)
     handler.command(8, KICK_NONE, 0)
     hal.ball = True
-    handler.run(hal)  # type: ignore[arg-type]
+    handler.run(native_hal(hal))  # type: ignore[arg-type]
     handler.command(0, KICK_NOW, 0)  # force 0: no kick
-    handler.run(hal)  # type: ignore[arg-type]
+    handler.run(native_hal(hal))  # type: ignore[arg-type]
     assert hal.kicks == []
