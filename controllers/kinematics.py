@@ -54,7 +54,13 @@ def wrap_angle(angle: float) -> float:
     """The same angle in [-pi, pi)."""
     if -PI <= angle < PI:  # the common case costs one comparison
         return angle
-    return angle - TWO_PI * math.floor((angle + PI) / TWO_PI)
+    wrapped = angle - TWO_PI * math.floor((angle + PI) / TWO_PI)
+    if -PI <= wrapped < PI:
+        return wrapped
+    # Far from zero that subtraction cancels (8.1e15 rad came out as -4.0, and a status
+    # packet then carried -229 degrees): the exact remainder instead, in [-pi, pi]
+    exact = math.remainder(angle, TWO_PI)
+    return -PI if exact >= PI else exact
 
 
 def limit_wheel_speeds(v1: float, v2: float, v3: float, limit: float) -> Vector3:

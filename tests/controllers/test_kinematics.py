@@ -74,6 +74,13 @@ def test_wrap_angle_is_the_same_angle_in_range(a: float) -> None:
     assert math.sin(w) == pytest.approx(math.sin(a), abs=1e-9)
 
 
+@given(st.floats(allow_nan=False, allow_infinity=False))
+def test_wrap_angle_stays_in_range_however_far_out(a: float) -> None:
+    # far out the subtraction cancels: 8.1e15 rad once came back as -4.0
+    assert -math.pi <= wrap_angle(a) < math.pi
+    assert -math.pi <= wrap_angle(8085362553375199.0) < math.pi
+
+
 @given(speed, speed, speed, st.floats(0.1, 2.0))
 def test_wheel_limit_scales_all_three_alike(v1: float, v2: float, v3: float,
                                             limit: float) -> None:

@@ -220,6 +220,15 @@ def test_encode_statuses_fast_path_gives_the_checked_paths_bytes_or_error(
     assert _outcome(encode_status, status) == _outcome(_encode_status_checked, status)
 
 
+def test_a_heading_far_out_encodes_in_range_on_both_paths() -> None:
+    # hypothesis found it: wrap_angle gave -4.0 rad, the checked path wrote -229 degrees
+    # and the fast path read its table at a negative index (+132)
+    status = StatusPacket(0.0, 0.0, 0.0, 0.0, 0.0, 8085362553375199.0, 0, 0, False, 0)
+    data = encode_status(status)
+    assert data == _encode_status_checked(status)
+    assert -180 <= int(data[25:29]) <= 180
+
+
 def test_the_fast_paths_field_tables_give_the_checked_paths_bytes_for_every_value() -> None:
     """The fast paths join preformatted fields: every millimetre, degree, age and digit
     they can send gives the checked path's bytes."""
