@@ -232,8 +232,11 @@ class TeamEnv(gymnasium.Env):
         me = self._agents
         agent_rewards = np.array([rewards[a] for a in rows])
         info = self._info(infos, agent_rewards)
-        # The learner's team's mean (in self-play the other team's rows have their own).
-        return (self._own(observations), float(agent_rewards[:ROBOTS_PER_TEAM].mean()),
+        # The learner's team's mean (in self-play the other team's rows have their own),
+        # summed from 0.0 in order as numpy does for so few rows, without its overhead
+        team_rewards = agent_rewards[:ROBOTS_PER_TEAM].tolist()
+        reward = sum(team_rewards, 0.0) / len(team_rewards)
+        return (self._own(observations), reward,
                 bool(terminated[me[0]]), bool(truncated[me[0]]), info)
 
     def _info(self, infos: dict, agent_rewards: np.ndarray) -> dict:

@@ -4,6 +4,8 @@ stream their responses back over the command link, with no reflashing."""
 import math
 from collections import deque
 
+from mypy_extensions import mypyc_attr
+
 from controllers.config import WHEEL_LOOPS, FirmwareConfig
 from controllers.pid import Pid
 from controllers.tuning_frames import (
@@ -38,6 +40,7 @@ MAX_HEADING_STEP = math.pi  # rad; a larger heading step is the same as a smalle
 TX_QUEUE_FRAMES = 256  # replies held for the link; beyond this the oldest are lost
 
 
+@mypyc_attr(serializable=True)  # pickles without calling __init__
 class StepTest:
     """One step test in progress."""
 
@@ -58,6 +61,7 @@ def prbs_step(state: int) -> int:
     return ((state << 1) | bit) & 0x7F
 
 
+@mypyc_attr(serializable=True)  # pickles without calling __init__
 class DutyExcitation:
     """One open-loop duty excitation in progress (request D): all three wheels, no PIDs."""
 
@@ -92,6 +96,7 @@ class DutyExcitation:
         return self.amplitude if self.state & 1 else -self.amplitude
 
 
+@mypyc_attr(serializable=True)  # pickles without calling __init__
 class OnlineTuning:
     """Answers tuning requests and queues the replies for the Send Status task.
 

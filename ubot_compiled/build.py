@@ -35,6 +35,7 @@ COMPILED_MODULES = (
     "controllers.ball",
     "controllers.packets",  # the codec; its value classes stay in packet_types
     "controllers.link",
+    "controllers.tuning",  # online tuning: its replies ride on every status packet
     "controllers.hal",  # NativeHal: the firmware's calls to the simulator's HAL, native
     "controllers.firmware",
     "ubot_env.random_draws",  # the links' jitter: one draw per radio write
@@ -42,6 +43,7 @@ COMPILED_MODULES = (
     "ubot_env.plant_port",  # the HAL's reads and writes of the plant's arrays, the plant's step
     "ubot_env.vision",  # the camera: a frame captured and delivered every 17 ms
     "ubot_env.sim_hal",
+    "teamserver.team_frame",  # the turn into a team's frame: every command, both teams
     "teamserver.client",
     "teamserver.observation",  # the vision tracks and the observation rows, every step
     "teamserver.state",
