@@ -15,12 +15,10 @@ command (target pose in the team frame, kick, dribbler) and back.
 
 from __future__ import annotations
 
-import dataclasses
 import math
-import types
 from collections import deque
 from dataclasses import dataclass
-from typing import Any, Final, cast
+from typing import Final
 
 import numpy as np
 from mypy_extensions import mypyc_attr
@@ -31,6 +29,7 @@ except ImportError:  # pragma: no cover - numpy 1
     from numpy.core.umath import clip as _clip  # type: ignore[no-redef]
 
 from teamserver.field import FieldLayout
+from teamserver.records import Record
 from teamserver.team_frame import Pose
 from teamserver.vision import VisionFrame
 
@@ -253,31 +252,6 @@ class ObservationBuilder:
         return obs
 
 
-class Record:
-    """The base of the small records below (:class:`ObservedRobot`, :class:`TeamObservation`,
-    :class:`TeamCommand`): dataclasses, equal and hashed by their fields as frozen ones
-    are, their fields ``Final``, but built by a written-out ``__init__``. A frozen
-    dataclass's generated ``__init__`` sets every field through ``object.__setattr__``:
-    about 1.6 µs an object, compiled or not, against 0.05 µs for these compiled (whose
-    ``Final`` fields the compiled class makes read-only), and a scripted team's decisions
-    build about twenty a match step. As plain Python (no compiled build) a field can be set
-    once, in ``__init__``, and never again. ``dataclasses.replace``, ``fields`` and
-    ``asdict`` work on them as on any dataclass; pickles and copies are built by the
-    constructor, from the fields."""
-
-    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
-        fields = dataclasses.fields(cast(Any, self))  # each subclass is a dataclass
-        return type(self), tuple(getattr(self, f.name) for f in fields)
-
-
-def _set_once(record: Any, name: str, value: Any) -> None:
-    """A plain-Python record's ``__setattr__``: each field once (its ``__init__``)."""
-    if name in record.__dict__:
-        raise AttributeError(f"cannot assign to field {name!r}: {type(record).__name__} "
-                             f"is immutable")
-    object.__setattr__(record, name, value)
-
-
 @dataclass(init=False, unsafe_hash=True)
 class ObservedRobot(Record):
     """A robot as one team server sees it, in that team's frame."""
@@ -412,9 +386,6 @@ class TeamCommand(Record):
         self.kick_force = kick_force
         self.dribbler = dribbler
 
-
-if isinstance(getattr(Record, "__reduce__"), types.FunctionType):  # noqa: B009
-    setattr(Record, "__setattr__", _set_once)  # noqa: B010
 
 
 @mypyc_attr(serializable=True)  # compiled: pickles without calling __init__

@@ -44,6 +44,8 @@ COMPILED_MODULES = (
     "ubot_env.vision",  # the camera: a frame captured and delivered every 17 ms
     "ubot_env.sim_hal",
     "teamserver.team_frame",  # the turn into a team's frame: every command, both teams
+    "teamserver.records",  # the base of the records below: built natively
+    "teamserver.vision",  # VisionFrame: a frame captured every 17 ms
     "teamserver.client",
     "teamserver.observation",  # the vision tracks and the observation rows, every step
     "teamserver.state",
