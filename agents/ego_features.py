@@ -34,6 +34,11 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
 from teamserver.observation import OBS_INDEX, OBS_SIZE
 
+try:  # the ufunc np.clip ends in (numpy >= 2)
+    from numpy._core.umath import clip as _clip_ufunc  # type: ignore[attr-defined]
+except ImportError:  # pragma: no cover - numpy 1
+    from numpy.core.umath import clip as _clip_ufunc  # type: ignore[no-redef]
+
 LENGTH_SCALE = 3.0  # m; offsets are divided by this (about the field's half length)
 BALL_ROLL_CAP_S = 1.0  # s; the ball is rolled on along its velocity by its age, at most this
 OBJECTS = ("ball", "mate", "opp0", "opp1", "goal_for", "goal_against")
@@ -85,9 +90,12 @@ class ArrayOps:
 TORCH = ArrayOps(cat=lambda parts: torch.cat(parts, dim=-1),
                  stack=lambda parts: torch.stack(parts, dim=-1), sqrt=torch.sqrt,
                  clip=torch.clamp, zeros_like=torch.zeros_like)
+# For the few rows a rollout step has, what the ops cost is numpy's Python-level wrappers:
+# np.stack (5.3 µs) is a concatenation of new axes (3.0 µs) and np.clip (3.3 µs) the clip
+# ufunc (0.8 µs), the same arrays either way.
 NUMPY = ArrayOps(cat=lambda parts: np.concatenate(parts, axis=-1),
-                 stack=lambda parts: np.stack(parts, axis=-1), sqrt=np.sqrt, clip=np.clip,
-                 zeros_like=np.zeros_like)
+                 stack=lambda parts: np.concatenate([p[..., None] for p in parts], axis=-1),
+                 sqrt=np.sqrt, clip=_clip_ufunc, zeros_like=np.zeros_like)
 
 
 def ego_features(observations: Any, scale: Any, half_length: float, own: list[int],
