@@ -163,7 +163,7 @@ class TeamEnv(gymnasium.Env):
 
     def _own(self, observations: dict[str, np.ndarray]) -> np.ndarray:
         rows = self._rows
-        obs = np.stack([observations[a] for a in rows])
+        obs = np.array([observations[a] for a in rows])  # np.stack, without its wrapper
         obs = self.scaler(obs) if self.scaler is not None else obs.astype(np.float32)
         if self.residuals:
             proposals = [prior.propose({a: o for a, o in observations.items()
