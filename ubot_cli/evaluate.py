@@ -236,6 +236,11 @@ def main(argv: list[str] | None = None) -> dict:
                                confidence=args.confidence, bootstrap_resamples=args.bootstrap,
                                done=done)
         except (KeyboardInterrupt, cli.Interrupted):
+            # The reports tell what the log keeps, read back from it: a stop can land in
+            # on_record between the log's line and the list (a SIGTERM did, once: the log
+            # kept 4 matches and the report counted 3).
+            log.flush()
+            finished = read_matches(matches_path)[1]
             if finished:
                 _write_reports(args, config, sorted(finished, key=lambda r: r.index), None,
                                None, complete=False)

@@ -133,3 +133,27 @@ def test_a_stopped_evaluation_keeps_its_matches_and_resumes(tool, tmp_path, stop
     assert [m["index"] for m in final["matches"]] == list(range(40))
     by_index = {m["index"]: m for m in final["matches"]}
     assert all(by_index[m["index"]] == m for m in kept), "kept matches were played again"
+
+
+def test_a_stop_between_the_log_and_the_tally_still_reports_what_the_log_keeps(
+        tmp_path, monkeypatch) -> None:
+    # The window a SIGTERM once hit: the match's line written and synced, the run's list
+    # not yet told. The report must count what the log keeps (what a resume goes on from).
+    from ubot_cli import cli
+    from ubot_cli import evaluate as tool_module
+
+    synced = []
+
+    def fsync_then_stop(fd: int) -> None:
+        synced.append(fd)
+        if len(synced) == 2:
+            raise cli.Interrupted(signal.SIGTERM)
+
+    monkeypatch.setattr(tool_module.os, "fsync", fsync_then_stop)
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(cli.Interrupted):
+        tool_module.main([*QUICK, "--matches", "6", "--no-gif", "--out", "ev"])
+    _, kept = tool_module.read_matches(tmp_path / "ev" / "matches.jsonl")
+    report = json.loads((tmp_path / "ev" / "eval.json").read_text())
+    assert len(kept) == 2 and report["complete"] is False
+    assert report["summary"]["matches"] == len(kept)
