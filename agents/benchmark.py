@@ -55,12 +55,17 @@ def bench_ppo(decisions: int) -> float:
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv
 
+    from agents.allocator import keep_freed_memory
+    from agents.linear_backend import use_linear_backend
+    from agents.training import TrainConfig
     from agents.training_env import SharedPolicyVecEnv, TeamEnv
 
     torch.set_num_threads(1)
+    keep_freed_memory()  # as training runs
     env = SharedPolicyVecEnv(DummyVecEnv([lambda: TeamEnv("baseline")]))
     model = PPO("MlpPolicy", env, n_steps=512, batch_size=512, n_epochs=5, device="cpu",
                 seed=0, policy_kwargs={"net_arch": [256, 256]})
+    use_linear_backend(model.policy, TrainConfig.linear_backend)  # as training runs it
     model.learn(1024)  # warm up: imports, first compile
     start = time.perf_counter()
     model.learn(decisions, reset_num_timesteps=False)
@@ -105,15 +110,19 @@ def bench_ppo_both_cores(opponent: str, rollouts: int, n_envs: int = 4,
     import torch
     from stable_baselines3 import PPO
 
+    from agents.allocator import keep_freed_memory
+    from agents.linear_backend import use_linear_backend
     from agents.training import TrainConfig, UpdateThreads
     from agents.training_env import make_team_vec_env
     from agents.worker_rollouts import use_rollout_workers
 
     torch.set_num_threads(1)
+    keep_freed_memory()  # as training runs
     venv = make_team_vec_env(n_envs, opponent, seed=0, prior="baseline",
                              processes=match_processes or None)
     model = PPO("MlpPolicy", venv, n_steps=512, batch_size=1024, n_epochs=5, device="cpu",
                 seed=0, policy_kwargs={"net_arch": [256, 256]})
+    use_linear_backend(model.policy, TrainConfig.linear_backend)  # as training runs it
     if rollout_workers:
         use_rollout_workers(model)
     per_rollout = venv.num_envs * 512
@@ -141,6 +150,7 @@ def bench_recipe_ppo(config_name: str, rollouts: int, rollout_workers: bool,
     import torch
     from stable_baselines3.common.vec_env import VecMonitor
 
+    from agents.allocator import keep_freed_memory
     from agents.training import TrainConfig, build_model, make_callbacks
     from agents.training_env import make_team_vec_env
     from agents.worker_rollouts import use_rollout_workers
@@ -153,6 +163,7 @@ def bench_recipe_ppo(config_name: str, rollouts: int, rollout_workers: bool,
                                    rollout_workers=rollout_workers,
                                    match_processes=match_processes)
     torch.set_num_threads(config.torch_threads)
+    keep_freed_memory()  # as training runs
     venv = VecMonitor(make_team_vec_env(config.n_envs, opponent=config.opponent, seed=0,
                                         processes=config.match_processes or None,
                                         **config.env_kwargs()))

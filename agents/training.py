@@ -191,6 +191,9 @@ class TrainConfig:
     match_processes: int = 0
     torch_threads: int = 1  # while the match workers collect: they have the cores
     update_threads: int = 2  # while they wait for the gradient steps (2 cores here)
+    # the linear layers' matrix products (agents.linear_backend): "auto" (oneDNN where this
+    # torch has it: 2x MKL's on AMD CPUs), "onednn", "torch" (torch's BLAS, MKL)
+    linear_backend: str = "auto"
 
     def __post_init__(self) -> None:
         require(self, "algorithm", self.algorithm in ALGORITHMS,
@@ -227,6 +230,7 @@ class TrainConfig:
                     self.match_processes == 0 or self.n_envs % self.match_processes == 0),
                 f"must be 0 (one process per match) or divide n_envs ({self.n_envs})")
         self._check_env_options()
+        self._check_linear_backend()
         require_non_negative(self, "ent_coef", "vf_coef")
         if isinstance(self.log_std_init, list | tuple):
             require(self, "log_std_init", len(self.log_std_init) == ACTION_SIZE and all(
@@ -294,6 +298,15 @@ class TrainConfig:
         require(self, "batch_size", self.algorithm not in ON_POLICY
                 or self.batch_size <= self.n_steps * robots,
                 f"exceeds a rollout ({self.n_steps} steps × {robots} robots)")
+
+    def _check_linear_backend(self) -> None:
+        from agents.linear_backend import BACKENDS, onednn_available
+
+        require(self, "linear_backend", self.linear_backend in BACKENDS,
+                f"must be one of {', '.join(BACKENDS)}")
+        require(self, "linear_backend", self.linear_backend != "onednn"
+                or onednn_available(), "is 'onednn', but this torch has no oneDNN linear "
+                "product on this CPU: use 'auto' or 'torch'")
 
     def _check_stages(self) -> None:
         require(self, "stages", isinstance(self.stages, list | tuple),
@@ -768,6 +781,8 @@ def build_model(config: TrainConfig, env: Any, tensorboard: str | None):
     import stable_baselines3 as sb3
     import torch
 
+    from agents.linear_backend import use_linear_backend
+
     cls = getattr(sb3, config.algorithm)
     model = cls("MlpPolicy", env, policy_kwargs=policy_kwargs_of(config), seed=config.seed,
                 device="cpu", tensorboard_log=tensorboard, verbose=0,
@@ -777,6 +792,7 @@ def build_model(config: TrainConfig, env: Any, tensorboard: str | None):
         with torch.no_grad():
             model.policy.action_net.weight.zero_()
             model.policy.action_net.bias.zero_()
+    use_linear_backend(model.policy, config.linear_backend)
     if config.start_from is not None:
         start_from_policy(model, config.start_from)
     if config.algorithm in ON_POLICY:
@@ -812,9 +828,13 @@ def load_for_resume(checkpoint: Path, config: TrainConfig, env: Any, tensorboard
     if stored != config.algorithm:
         raise ParameterError(f"{checkpoint} holds a {stored} model, the run's config says "
                              f"{config.algorithm}")
-    return getattr(sb3, config.algorithm).load(checkpoint, env=env, device="cpu",
-                                               tensorboard_log=tensorboard,
-                                               **algorithm_kwargs(config))
+    from agents.linear_backend import use_linear_backend
+
+    model = getattr(sb3, config.algorithm).load(checkpoint, env=env, device="cpu",
+                                                tensorboard_log=tensorboard,
+                                                **algorithm_kwargs(config))
+    use_linear_backend(model.policy, config.linear_backend)
+    return model
 
 
 def start_run_folder(config: TrainConfig, out: Path, *, resume: ResumePoint | None = None,
@@ -875,11 +895,14 @@ def train(config: TrainConfig, out: str | Path, resume: str | Path | ResumePoint
     """
     import torch
 
+    from agents.allocator import keep_freed_memory
+
     out = Path(out)
     if resume is not None and not isinstance(resume, ResumePoint):
         resume = resume_point(resume)
     start_run_folder(config, out, resume=resume, changes=changes, overwrite=overwrite)
     torch.set_num_threads(config.torch_threads)
+    keep_freed_memory()  # the updates' tensors reuse the memory of the last ones
     from stable_baselines3.common.vec_env import VecMonitor
 
     from agents.training_env import make_team_vec_env

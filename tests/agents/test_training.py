@@ -60,7 +60,7 @@ BAD_VALUE = {
     "max_grad_norm": 0, "target_kl": -0.01, "eval_every": -1, "eval_matches": 0,
     "eval_workers": 0, "checkpoint_every": "often", "torch_threads": 0, "update_threads": 2.0,
     "stages": [{"at": 0}], "rollout_workers": "yes",
-    "match_processes": 3,
+    "match_processes": 3, "linear_backend": "mkl",
 }
 
 
