@@ -1,21 +1,22 @@
 """The training's linear layers on oneDNN's matrix products, where torch has them.
 
 torch sends a float32 ``nn.Linear`` to its BLAS: MKL in the PyPI wheels. MKL picks its
-kernels by CPU vendor and runs AVX2 code on AMD's CPUs even where they have AVX-512; torch's
-own oneDNN (``torch.ops.mkldnn``), which the wheels also carry, picks by the instructions
-the CPU has. On this project's 2-core AMD EPYC (Zen 5), one thread, a ``(1024, 256) @
-(256, 256)`` product as PPO's minibatches make: 1,573-1,732 µs in MKL, 662-732 µs in
-oneDNN (the forward, the input gradient and the weight gradient alike; docs/performance.md).
-The matrix products are two thirds of a PPO update there.
+kernels by CPU vendor, and on this project's 2-core AMD EPYC (Zen 5, AVX-512) it runs at
+about the AVX2 bound whatever ``MKL_ENABLE_INSTRUCTIONS`` says; torch's own oneDNN
+(``torch.ops.mkldnn``), which the wheels also carry, picks by the instructions the CPU has
+(its verbose log: ``brg_matmul:avx512_core``). One thread, a ``(1024, 256) @ (256, 256)``
+product as PPO's minibatches make: 1,573-1,732 µs in MKL, 662-734 µs in oneDNN; the input
+gradient and the weight gradient alike (docs/performance.md). The matrix products are
+two thirds of a PPO update there.
 
 :func:`use_linear_backend` turns a module's ``nn.Linear`` layers into
-:class:`agents.onednn_linear.OneDnnLinear`
-in place: the same parameters (the optimizer keeps them, ``state_dict`` keeps its keys, a
-saved policy loads as plain torch), products over batches of :data:`MIN_ROWS` rows or more
-on oneDNN, the rest (a step's few rows, where oneDNN's ~12 µs call overhead is more than
-the product) as before. The floats differ from MKL's in the last bits, as one BLAS's do
-from another's (MKL itself changes its kernels from CPU to CPU); a run repeats itself bit
-for bit on one machine with one thread count either way.
+:class:`agents.onednn_linear.OneDnnLinear` in place: the same parameters (the optimizer
+keeps them, ``state_dict`` keeps its keys, a saved policy loads as plain torch), products
+over batches of ``agents.onednn_linear.MIN_ROWS`` rows or more on oneDNN, the rest (a
+step's few rows, where oneDNN's ~12 µs call overhead is more than the product) as before.
+The floats differ from MKL's in the last bits, as one BLAS's do from another's (MKL itself
+changes its kernels from CPU to CPU); a run repeats itself bit for bit on one machine with
+one thread count either way.
 """
 
 from __future__ import annotations
@@ -25,7 +26,6 @@ from typing import Any
 # This module loads torch only when called: TrainConfig checks its setting with it.
 
 BACKENDS = ("auto", "onednn", "torch")  # auto: onednn where this torch has it
-MIN_ROWS = 64  # rows; below it torch's own product (oneDNN's call overhead dominates)
 
 
 def onednn_available() -> bool:
@@ -76,4 +76,4 @@ def use_linear_backend(module: Any, backend: str) -> str:
     return used
 
 
-__all__ = ["BACKENDS", "MIN_ROWS", "onednn_available", "resolve", "use_linear_backend"]
+__all__ = ["BACKENDS", "onednn_available", "resolve", "use_linear_backend"]

@@ -9,7 +9,7 @@ import torch
 from torch import nn
 from torch.autograd.function import once_differentiable
 
-from agents.linear_backend import MIN_ROWS
+MIN_ROWS = 64  # rows; below it torch's own product (oneDNN's ~12 µs call overhead dominates)
 
 
 def _product(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None) -> torch.Tensor:
@@ -54,4 +54,4 @@ class OneDnnLinear(nn.Linear):
         return super().forward(x)
 
 
-__all__ = ["OneDnnLinear", "OneDnnLinearFunction"]
+__all__ = ["MIN_ROWS", "OneDnnLinear", "OneDnnLinearFunction"]

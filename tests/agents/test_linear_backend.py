@@ -11,11 +11,11 @@ from torch import nn  # noqa: E402
 
 from agents.linear_backend import (  # noqa: E402
     BACKENDS,
-    MIN_ROWS,
     onednn_available,
     resolve,
     use_linear_backend,
 )
+from agents.onednn_linear import MIN_ROWS  # noqa: E402
 
 needs_onednn = pytest.mark.skipif(not onednn_available(),
                                   reason="this torch has no oneDNN linear product here")

@@ -38,13 +38,23 @@ def test_the_shipped_pure_policy_records_how_it_was_made() -> None:
     assert made["seed"] == 3  # the best of issue 22's three seeds over 200 fresh matches
 
 
+def _as_run(recipe: dict, made: dict) -> dict:
+    """The recipe as a run recorded it before ``linear_backend`` existed: that setting picks
+    whose matrix products the learner runs on (those runs had torch's own; the recipe now
+    says "auto"), not what they compute, so it is left out of the comparison."""
+    if "linear_backend" in made:
+        return recipe
+    return {k: v for k, v in recipe.items() if k != "linear_backend"}
+
+
 @pytest.mark.parametrize("name, seed", [("pure_ppo.zip", 3), ("pure_ppo_seed2.zip", 2)])
 def test_the_one_command_seeds_policies_were_made_by_the_shipped_recipe(name, seed) -> None:
     """The shipped ``trained`` (seed 3) and seed 2's, kept beside it: issue 22's recipe."""
     from agents.training import TrainConfig
 
     made = read_policy_info(POLICIES / name)["trained_with"]
-    recipe = TrainConfig.from_file(POLICIES.parent / "configs" / "pure_ppo.toml").to_dict()
+    recipe = _as_run(TrainConfig.from_file(POLICIES.parent / "configs" / "pure_ppo.toml")
+                     .to_dict(), made)
     assert made == {**{k: recipe[k] for k in made}, "seed": seed}  # only the seed differs
     # settings added after seed 2 was trained, at the defaults it ran with
     missing = {k: recipe[k] for k in set(recipe) - set(made)}
@@ -75,7 +85,8 @@ def test_the_residual_recipes_other_seeds_were_made_by_the_shipped_recipe(seed) 
 
     info = read_policy_info(POLICIES / f"residual_ppo_seed{seed}.zip")
     recipe = TrainConfig.from_file(POLICIES.parent / "configs" / "residual_ppo.toml").to_dict()
-    assert info["trained_with"] == {**recipe, "seed": seed}  # only the seed differs
+    made = info["trained_with"]
+    assert made == {**_as_run(recipe, made), "seed": seed}  # only the seed differs
     assert info["prior"] == "baseline" and info["steps"] == read_policy_info(RESIDUAL)["steps"]
 
 
