@@ -192,7 +192,7 @@ class TrainConfig:
     torch_threads: int = 1  # while the match workers collect: they have the cores
     update_threads: int = 2  # while they wait for the gradient steps (2 cores here)
     # the linear layers' matrix products (agents.linear_backend): "auto" (oneDNN where this
-    # torch has it: 2x MKL's on AMD CPUs), "onednn", "torch" (torch's BLAS, MKL)
+    # torch has it: 2.3x MKL's products on this AMD CPU), "onednn", "torch" (torch's BLAS)
     linear_backend: str = "auto"
 
     def __post_init__(self) -> None:
