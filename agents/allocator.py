@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import functools
 import os
 import sys
 
@@ -28,16 +29,12 @@ TRIM_THRESHOLD = 256 << 20  # bytes of free heap kept before any is given back
 USER_SETTINGS = ("MALLOC_TRIM_THRESHOLD_", "MALLOC_MMAP_THRESHOLD_")  # glibc's variables
 _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # glibc's mallopt parameters (malloc.h)
 
-_DONE: list[bool] = []  # once a process
 
-
+@functools.cache  # once a process
 def keep_freed_memory() -> bool:
     """Keep freed memory in this process's heap for reuse (glibc on Linux); returns whether
     the setting is in force (False: another C library, or the user's own setting stands)."""
-    if _DONE:
-        return _DONE[0]
-    _DONE.append(_apply())
-    return _DONE[0]
+    return _apply()
 
 
 def _apply() -> bool:

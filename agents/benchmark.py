@@ -13,6 +13,7 @@ import os
 import subprocess
 import sys
 import time
+from typing import Any
 
 import numpy as np
 
@@ -49,23 +50,30 @@ def bench_env(seconds: float, blue: str, yellow: str, seed: int,
 TICK_S = 0.020  # s; the firmware period (paper Sec. 3.3)
 
 
+def _as_training_runs(model: Any) -> Any:
+    """``model``'s learner as ``agents.training`` runs one: its linear layers on the
+    default backend, this process keeping freed memory; returns the model."""
+    from agents.allocator import keep_freed_memory
+    from agents.linear_backend import use_linear_backend
+    from agents.training import TrainConfig
+
+    keep_freed_memory()
+    use_linear_backend(model.policy, TrainConfig.linear_backend)
+    return model
+
+
 def bench_ppo(decisions: int) -> float:
     """Robot-decisions per second of SB3 PPO training on one match in this process."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from agents.allocator import keep_freed_memory
-    from agents.linear_backend import use_linear_backend
-    from agents.training import TrainConfig
     from agents.training_env import SharedPolicyVecEnv, TeamEnv
 
     torch.set_num_threads(1)
-    keep_freed_memory()  # as training runs
     env = SharedPolicyVecEnv(DummyVecEnv([lambda: TeamEnv("baseline")]))
-    model = PPO("MlpPolicy", env, n_steps=512, batch_size=512, n_epochs=5, device="cpu",
-                seed=0, policy_kwargs={"net_arch": [256, 256]})
-    use_linear_backend(model.policy, TrainConfig.linear_backend)  # as training runs it
+    model = _as_training_runs(PPO("MlpPolicy", env, n_steps=512, batch_size=512, n_epochs=5,
+                                  device="cpu", seed=0, policy_kwargs={"net_arch": [256, 256]}))
     model.learn(1024)  # warm up: imports, first compile
     start = time.perf_counter()
     model.learn(decisions, reset_num_timesteps=False)
@@ -110,19 +118,15 @@ def bench_ppo_both_cores(opponent: str, rollouts: int, n_envs: int = 4,
     import torch
     from stable_baselines3 import PPO
 
-    from agents.allocator import keep_freed_memory
-    from agents.linear_backend import use_linear_backend
     from agents.training import TrainConfig, UpdateThreads
     from agents.training_env import make_team_vec_env
     from agents.worker_rollouts import use_rollout_workers
 
     torch.set_num_threads(1)
-    keep_freed_memory()  # as training runs
     venv = make_team_vec_env(n_envs, opponent, seed=0, prior="baseline",
                              processes=match_processes or None)
-    model = PPO("MlpPolicy", venv, n_steps=512, batch_size=1024, n_epochs=5, device="cpu",
-                seed=0, policy_kwargs={"net_arch": [256, 256]})
-    use_linear_backend(model.policy, TrainConfig.linear_backend)  # as training runs it
+    model = _as_training_runs(PPO("MlpPolicy", venv, n_steps=512, batch_size=1024, n_epochs=5,
+                                  device="cpu", seed=0, policy_kwargs={"net_arch": [256, 256]}))
     if rollout_workers:
         use_rollout_workers(model)
     per_rollout = venv.num_envs * 512

@@ -32,12 +32,7 @@ import numpy as np
 import torch
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
-from teamserver.observation import OBS_INDEX, OBS_SIZE
-
-try:  # the ufunc np.clip ends in (numpy >= 2)
-    from numpy._core.umath import clip as _clip_ufunc  # type: ignore[attr-defined]
-except ImportError:  # pragma: no cover - numpy 1
-    from numpy.core.umath import clip as _clip_ufunc  # type: ignore[no-redef]
+from teamserver.observation import OBS_INDEX, OBS_SIZE, clip_ufunc
 
 LENGTH_SCALE = 3.0  # m; offsets are divided by this (about the field's half length)
 BALL_ROLL_CAP_S = 1.0  # s; the ball is rolled on along its velocity by its age, at most this
@@ -95,7 +90,7 @@ TORCH = ArrayOps(cat=lambda parts: torch.cat(parts, dim=-1),
 # ufunc (0.8 µs), the same arrays either way.
 NUMPY = ArrayOps(cat=lambda parts: np.concatenate(parts, axis=-1),
                  stack=lambda parts: np.concatenate([p[..., None] for p in parts], axis=-1),
-                 sqrt=np.sqrt, clip=_clip_ufunc, zeros_like=np.zeros_like)
+                 sqrt=np.sqrt, clip=clip_ufunc, zeros_like=np.zeros_like)
 
 
 def ego_features(observations: Any, scale: Any, half_length: float, own: list[int],

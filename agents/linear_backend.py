@@ -46,13 +46,19 @@ def onednn_available() -> bool:
 
 
 def resolve(backend: str) -> str:
-    """The backend ``backend`` means here: "auto" is "onednn" where it is available."""
+    """The backend ``backend`` means here: "auto" is "onednn" where it is available;
+    ValueError for an unknown one, or "onednn" where it is not."""
     if backend not in BACKENDS:
         raise ValueError(f"linear backend must be one of {', '.join(BACKENDS)} "
                          f"(got {backend!r})")
-    if backend == "auto":
-        return "onednn" if onednn_available() else "torch"
-    return backend
+    if backend == "torch":
+        return backend
+    if onednn_available():
+        return "onednn"
+    if backend == "onednn":
+        raise ValueError("linear backend 'onednn': this torch has no oneDNN linear product "
+                         "(torch.ops.mkldnn._linear_pointwise) on this CPU; use 'torch'")
+    return "torch"
 
 
 def use_linear_backend(module: Any, backend: str) -> str:
@@ -60,9 +66,6 @@ def use_linear_backend(module: Any, backend: str) -> str:
     the backend used ("auto" resolved). Only plain ``nn.Linear`` layers change (and back,
     for "torch"); their parameters stay the same objects."""
     used = resolve(backend)
-    if used == "onednn" and not onednn_available():
-        raise ValueError("linear backend 'onednn': this torch has no oneDNN linear product "
-                         "(torch.ops.mkldnn._linear_pointwise) on this CPU; use 'torch'")
     from torch import nn
 
     from agents.onednn_linear import OneDnnLinear

@@ -24,9 +24,9 @@ import numpy as np
 from mypy_extensions import mypyc_attr
 
 try:  # the ufunc np.clip ends in (numpy >= 2); its Python wrappers cost four times its work
-    from numpy._core.umath import clip as _clip  # type: ignore[attr-defined]
+    from numpy._core.umath import clip as clip_ufunc  # type: ignore[attr-defined]
 except ImportError:  # pragma: no cover - numpy 1
-    from numpy.core.umath import clip as _clip  # type: ignore[no-redef]
+    from numpy.core.umath import clip as clip_ufunc  # type: ignore[no-redef]
 
 from teamserver.field import FieldLayout
 from teamserver.records import Record
@@ -248,7 +248,7 @@ class ObservationBuilder:
             row += (sign * x, sign * y, sign * c, sign * s, sign * vx, sign * vy, age)
         row += (goals[0], goals[1], time_left, since_restart)
         obs = np.array(row, dtype=np.float32)
-        _clip(obs, self.low, self.high, out=obs)  # np.clip's ufunc, without its wrappers
+        clip_ufunc(obs, self.low, self.high, out=obs)  # np.clip's ufunc, without its wrappers
         return obs
 
 
@@ -453,4 +453,4 @@ class ActionCodec:
                       (-1.0, 0.0, 1.0)[KICK_CHOICES.index(command.kick)],
                       (command.kick_force - 1) / 4 - 1, 1.0 if command.dribbler else -1.0],
                      dtype=np.float32)
-        return _clip(a, -1.0, 1.0, out=a)  # np.clip's ufunc, without its wrappers
+        return clip_ufunc(a, -1.0, 1.0, out=a)  # np.clip's ufunc, without its wrappers

@@ -1,6 +1,8 @@
 """The learner's allocator setting (agents.allocator): freed memory stays for the next
 tensors, only where glibc is and the user has not set it, once a process."""
 
+import json
+import os
 import subprocess
 import sys
 import textwrap
@@ -9,7 +11,9 @@ import pytest
 
 import agents.allocator as allocator
 
-linux = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
+linux = pytest.mark.skipif(not sys.platform.startswith("linux"), reason=(
+    "keep_freed_memory acts through glibc's mallopt, on Linux only (elsewhere it leaves the "
+    "allocator alone, tested below)"))
 
 # Allocate and free eight 1 MB blocks twenty times, as a minibatch's activations come and go,
 # and count the page faults the loop takes, before the setting and after it.
@@ -34,11 +38,9 @@ FAULTS = textwrap.dedent("""
 
 @linux
 def test_freed_blocks_are_reused_instead_of_faulted_in_again():
-    import json
-
+    env = {k: v for k, v in os.environ.items() if k not in allocator.USER_SETTINGS}
     run = subprocess.run([sys.executable, "-c", FAULTS], capture_output=True, text=True,
-                         check=True, env={k: v for k, v in __import__("os").environ.items()
-                                          if k not in allocator.USER_SETTINGS})
+                         check=True, env=env)
     counts = json.loads(run.stdout)
     assert counts["kept"] is True
     pages = 20 * 8 * (1 << 20) // 4096  # what the loop touches
@@ -48,12 +50,15 @@ def test_freed_blocks_are_reused_instead_of_faulted_in_again():
 
 @linux
 def test_it_applies_once_and_says_so(monkeypatch):
-    monkeypatch.setattr(allocator, "_DONE", [])
+    allocator.keep_freed_memory.cache_clear()
     calls = []
     monkeypatch.setattr(allocator, "_apply", lambda: calls.append(1) or True)
-    assert allocator.keep_freed_memory() is True
-    assert allocator.keep_freed_memory() is True
-    assert calls == [1]
+    try:
+        assert allocator.keep_freed_memory() is True
+        assert allocator.keep_freed_memory() is True
+        assert calls == [1]
+    finally:
+        allocator.keep_freed_memory.cache_clear()  # the next call applies it for real
 
 
 @pytest.mark.parametrize("name", allocator.USER_SETTINGS)

@@ -17,8 +17,9 @@ from agents.linear_backend import (  # noqa: E402
 )
 from agents.onednn_linear import MIN_ROWS  # noqa: E402
 
-needs_onednn = pytest.mark.skipif(not onednn_available(),
-                                  reason="this torch has no oneDNN linear product here")
+needs_onednn = pytest.mark.skipif(not onednn_available(), reason=(
+    "this torch has no oneDNN linear product on this CPU: 'auto' then keeps torch's own "
+    "(tested below without it)"))
 
 
 def _net(seed: int = 0, bias: bool = True) -> nn.Sequential:
