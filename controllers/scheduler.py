@@ -13,6 +13,9 @@ from typing import Final
 from mypy_extensions import mypyc_attr
 
 _UINT32: Final = 0xFFFFFFFF  # Final: compiled, a constant in the code
+# _due_ms before the first tick: no uint32 HAL time. An int, not None: compiled, an
+# ``int | None`` attribute is a boxed object, and each tick would allocate its next one.
+_NOT_STARTED: Final = -1
 
 
 @mypyc_attr(serializable=True)  # pickles without calling __init__
@@ -68,7 +71,7 @@ class Scheduler:
                   if k % task.period_ticks == task.offset_ticks)
             for k in range(self._frame)
         )
-        self._due_ms: int | None = None  # HAL time of the next tick; None before the first
+        self._due_ms = _NOT_STARTED  # HAL time of the next tick (uint32), or _NOT_STARTED
         # The running tick's slot on the schedule, in ms since the first tick (unbounded):
         # the firmware's own clock. A late tick still reads its slot's time.
         self.now_ms = 0
@@ -83,7 +86,7 @@ class Scheduler:
     @property
     def next_ms(self) -> int:
         """The slot time of the next tick to run, on the firmware's own clock."""
-        return 0 if self._due_ms is None else self.now_ms + self._tick_ms
+        return 0 if self._due_ms == _NOT_STARTED else self.now_ms + self._tick_ms
 
     def tick(self, hal_ms: int) -> bool:
         """Run the tasks due at HAL time hal_ms (uint32, may wrap); True if a tick ran."""
@@ -96,7 +99,7 @@ class Scheduler:
             for run in self._slots[ticks % self._frame]:
                 run()
             return True
-        if due is None:
+        if due == _NOT_STARTED:
             self._due_ms = (hal_ms + self._tick_ms) & _UINT32
             for run in self._slots[0]:
                 run()

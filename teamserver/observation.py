@@ -97,6 +97,8 @@ OBSERVATION_FIELDS: tuple[ObsField, ...] = tuple(
 )
 OBS_INDEX = {f.name: i for i, f in enumerate(OBSERVATION_FIELDS)}
 OBS_SIZE = len(OBSERVATION_FIELDS)
+STATUS_ROW: Final = 6  # a status row of ObservationBuilder.snapshot: x, y, cos, sin, flag, age
+VISION_ROW: Final = 7  # a vision row: x, y, cos, sin, vx, vy, age
 
 
 def observation_bounds(field: FieldLayout) -> tuple[np.ndarray, np.ndarray]:
@@ -231,25 +233,55 @@ class ObservationBuilder:
                            (now_ms - track.capture_ms) / 1000.0))
         return status, vision
 
+    @staticmethod
+    def pool(sign: float, snapshot: tuple[list[tuple[float, ...]], list[tuple[float, ...]]],
+             goals: tuple[int, int], time_left: float,
+             since_restart: float = AGE_CAP) -> list[float]:
+        """Every value one team's vectors take, in its frame (``sign``: +1 blue, −1 yellow):
+        each status row, then each vision row (the ball's last), each entry signed but the
+        ages and flags, then the goals (for, against), the time left and the time since the
+        restart. :meth:`picks` says where each entry of an agent's vector comes from."""
+        status, vision = snapshot
+        pool: list[float] = []
+        for x, y, c, s, possession, age in status:
+            pool += (sign * x, sign * y, sign * c, sign * s, possession, age)
+        for x, y, c, s, vx, vy, age in vision:
+            pool += (sign * x, sign * y, sign * c, sign * s, sign * vx, sign * vy, age)
+        pool += (float(goals[0]), float(goals[1]), time_left, since_restart)
+        return pool
+
+    @staticmethod
+    def picks(me: int, mate: int, opponents: tuple[int, int], n_robots: int) -> list[int]:
+        """Where each entry of robot ``me``'s vector (OBSERVATION_FIELDS' order) lies in its
+        team's :meth:`pool` of ``n_robots`` status rows and ``n_robots + 1`` vision rows."""
+        vision = STATUS_ROW * n_robots
+        ball = vision + VISION_ROW * n_robots
+        rest = ball + VISION_ROW
+        at: list[int] = []
+        for k in (me, mate):
+            at += range(STATUS_ROW * k, STATUS_ROW * (k + 1))
+        at += (ball, ball + 1, ball + 4, ball + 5, ball + 6)  # x, y, vx, vy, age
+        for k in (me, mate, *opponents):
+            at += range(vision + VISION_ROW * k, vision + VISION_ROW * (k + 1))
+        at += range(rest, rest + 4)
+        return at
+
+    def build_many(self, pools: list[float], picks: np.ndarray) -> np.ndarray:
+        """The vectors of several agents at once, a row each: ``picks`` (agents, OBS_SIZE)
+        indexes ``pools``, the teams' pools (:meth:`pool`) one after another. One array and
+        one clip for all of them, where each agent's own would cost numpy's calls again."""
+        obs = np.array(pools, dtype=np.float32)[picks]
+        clip_ufunc(obs, self.low, self.high, out=obs)  # np.clip's ufunc, without its wrappers
+        return obs
+
     def build(self, sign: float, me: int, mate: int, opponents: tuple[int, int],
               snapshot: tuple[list[tuple[float, ...]], list[tuple[float, ...]]],
               goals: tuple[int, int], time_left: float,
               since_restart: float = AGE_CAP) -> np.ndarray:
         """One agent's vector; ``sign`` is the team's (+1 blue, −1 yellow)."""
-        status, vision = snapshot
-        row: list[float] = []
-        for k in (me, mate):
-            x, y, c, s, possession, age = status[k]
-            row += (sign * x, sign * y, sign * c, sign * s, possession, age)
-        bx, by, _, _, bvx, bvy, bage = vision[-1]
-        row += (sign * bx, sign * by, sign * bvx, sign * bvy, bage)
-        for k in (me, mate, *opponents):
-            x, y, c, s, vx, vy, age = vision[k]
-            row += (sign * x, sign * y, sign * c, sign * s, sign * vx, sign * vy, age)
-        row += (goals[0], goals[1], time_left, since_restart)
-        obs = np.array(row, dtype=np.float32)
-        clip_ufunc(obs, self.low, self.high, out=obs)  # np.clip's ufunc, without its wrappers
-        return obs
+        pool = self.pool(sign, snapshot, goals, time_left, since_restart)
+        at = np.array(self.picks(me, mate, opponents, len(snapshot[0])), dtype=np.intp)
+        return self.build_many(pool, at.reshape(1, -1))[0]
 
 
 @dataclass(init=False, unsafe_hash=True)

@@ -26,6 +26,7 @@ from teamserver.field import FieldLayout
 from teamserver.observation import (
     ACTION_FIELDS,
     ACTION_SIZE,
+    OBS_SIZE,
     ActionCodec,
     ObservationBuilder,
     VisionTracker,
@@ -135,6 +136,16 @@ class TeamServerState:
         self._sign = [TEAM_SIGN[t] for t in self._teams]
         self._mate = [r + 1 if r % 2 == 0 else r - 1 for r in self._robot]
         self._opponents = [(2, 3) if t == TEAMS[0] else (0, 1) for t in self._teams]
+        # The observations: each team's pool of values one after another (teams in order of
+        # their first agent), and where each slot's vector takes its entries from them.
+        self._pool_teams = teams
+        pool_size = len(self.builder.pool(1.0, self.builder.snapshot(
+            [(None, False, 0.0)] * len(AGENTS), self.tracker, 0), (0, 0), 0.0))
+        self._picks = [np.array(self.builder.picks(r, m, o, len(AGENTS)), dtype=np.intp)
+                       + pool_size * teams.index(t)
+                       for r, m, o, t in zip(self._robot, self._mate, self._opponents,
+                                             self._teams, strict=True)]
+        self._picks_for: dict[tuple[str, ...], np.ndarray] = {}  # agents asked for -> rows
         self._slot_codecs = [self._codecs[t] for t in self._teams]
         self._clients: list[RobotClient] = []
         self._saw_ball = [False] * len(agents)
@@ -246,16 +257,22 @@ class TeamServerState:
                 statuses[self._robot[k]] = ((st.x, st.y, st.theta), st.possession,
                                             (now_ms - client.status_ms) / 1000.0)
         snap = self.builder.snapshot(statuses, self.tracker, now_ms)
+        wanted = tuple(self.agents if agents is None else agents)
+        picks = self._picks_for.get(wanted)
+        if picks is None:  # the first call for these agents (a KeyError names one unknown)
+            rows = [self._picks[self._slot[agent]] for agent in wanted]
+            picks = np.array(rows, dtype=np.intp).reshape(len(rows), OBS_SIZE)
+            self._picks_for[wanted] = picks
+        if not wanted:
+            return {}
         blue, yellow = score
-        out = {}
-        for agent in (self.agents if agents is None else agents):
-            k = self._slot[agent]
-            team = self._teams[k]
+        pools: list[float] = []
+        for team in self._pool_teams:
             goals = (blue, yellow) if team == "blue" else (yellow, blue)
-            out[agent] = self.builder.build(self._sign[k], self._robot[k], self._mate[k],
-                                            self._opponents[k], snap, goals, time_left,
-                                            since_restart_s)
-        return out
+            pools += self.builder.pool(TEAM_SIGN[team], snap, goals, time_left,
+                                       since_restart_s)
+        obs = self.builder.build_many(pools, picks)  # a row per agent, in one array
+        return {agent: obs[j] for j, agent in enumerate(wanted)}
 
 
 __all__ = ["AGENTS", "TeamServerState", "check_action", "per_team", "shown"]

@@ -294,7 +294,7 @@ class Arena:
                 if since >= 0 and since % every == 0:
                     firmware.tick()
         if now >= vision.next_capture_ms:
-            vision.capture(now, self.true_poses(), world.ball_state()[:2])
+            vision.capture(now, self.true_poses(), world.ball_xy())
 
     def run_ms(self, ms: int) -> None:
         self.step(ms // self.world.params.timing.substep_ms)

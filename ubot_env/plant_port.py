@@ -67,6 +67,11 @@ class PlantPort:
         """Whether the break-beam in the mouth sees the ball (as last read out)."""
         return self._sensed_cells[robot] != 0.0
 
+    def ball_sensors(self) -> list[float]:
+        """Every robot's :meth:`ball_sensor` as 1.0 or 0.0, in one call (the env reads them
+        all at every tick)."""
+        return [1.0 if seen != 0.0 else 0.0 for seen in self._sensed_cells]
+
 
 @mypyc_attr(serializable=True)  # pickles without calling __init__
 class PlantClock:

@@ -343,20 +343,17 @@ class UbotSoccer2v2(ParallelEnv):
         tick_s = self.tick_ms / 1000.0
         events: list[MatchEvent] = []
         terminated = truncated = False
-        ball = world.ball_state()[:2]
+        ball = world.ball_xy()
         poses = world.robot_poses()
         acc.begin(ball, poses)
-        possession = [0.0] * 4
         for _ in range(self.decision_ticks):
             arena.step(self._substeps_per_tick)
             self._match_ticks += 1
             for listener in tick_listeners:
                 listener(self)
-            for i in range(4):
-                possession[i] = float(world.ball_sensor(i))
             team_server.note_statuses()
-            acc.tick(possession, world.duties, tick_s)
-            ball = world.ball_state()[:2]
+            acc.tick(world.ball_sensors(), world.duties, tick_s)
+            ball = world.ball_xy()
             poses = world.robot_poses()
             event = referee.check(self._match_ticks * self.tick_ms, ball, poses)
             if event is not None:
@@ -376,7 +373,7 @@ class UbotSoccer2v2(ParallelEnv):
                 else:
                     world.set_ball(*event.ball_to)
                 self._restart_ms = self._match_ticks * self.tick_ms
-                ball = world.ball_state()[:2]
+                ball = world.ball_xy()
                 poses = world.robot_poses()
                 acc.anchor(ball, poses)
             if referee.time_up(self._match_ticks):

@@ -467,6 +467,10 @@ class World:
         reading, made with every new state of the bodies)."""
         return self._port.ball_sensor(robot)
 
+    def ball_sensors(self) -> list[float]:
+        """Every robot's :meth:`ball_sensor`, 1.0 or 0.0, robot by robot."""
+        return self._port.ball_sensors()
+
     def _mouth(self, robot: int) -> tuple[float, float]:
         """The ball relative to a robot's face: (surface gap m, lateral offset m).
 
@@ -528,6 +532,11 @@ class World:
         """True ball (x m, y m, vx m/s, vy m/s)."""
         b, ball, cp, cv = self._cells, self.n_robots, self._cp, self._cv
         return b[ball, cp], b[ball, cp + 1], b[ball, cv], b[ball, cv + 1]
+
+    def ball_xy(self) -> tuple[float, float]:
+        """True ball position (x m, y m): ``ball_state()[:2]``."""
+        b, ball, cp = self._cells, self.n_robots, self._cp
+        return b[ball, cp], b[ball, cp + 1]
 
     def set_robot_pose(self, robot: int, x: float, y: float, theta: float,
                        vx: float = 0.0, vy: float = 0.0, omega: float = 0.0) -> None:

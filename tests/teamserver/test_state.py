@@ -6,6 +6,7 @@ import pytest
 from fieldlink.field_team import FieldTeamServer
 from teamserver.client import DEFAULT_LINK_LATENCY_MS
 from teamserver.field import FieldLayout
+from teamserver.observation import OBS_INDEX
 from teamserver.state import AGENTS, TeamServerState, check_action
 from ubot_env.link_params import LinkParams
 from ubot_env.soccer import UbotSoccer2v2
@@ -88,3 +89,52 @@ def test_unknown_agents_and_non_mappings_are_refused() -> None:
 
 def test_the_field_default_latency_is_the_simulated_default_links() -> None:
     assert DEFAULT_LINK_LATENCY_MS == LinkParams().expected_latency_ms
+
+
+def test_observations_of_some_agents_in_any_order_are_the_same_vectors() -> None:
+    """The vectors are built for all agents asked for at once (one array, a row each):
+    each is what it is alone, whichever others are asked for with it, and in which order,
+    and writing into one leaves the others as they were."""
+    env = UbotSoccer2v2()
+    env.reset(seed=4)
+    for _ in range(3):
+        env.step({a: np.full(6, 0.3, np.float32) for a in env.agents})
+    state, arena = env.team_server, env.arena
+    args = (arena.time_ms, (1, 2), 0.7, 1.5)
+    every = state.observations(*args)
+    assert list(every) == list(AGENTS)
+    for agents in (["yellow_1"], ["blue_1", "yellow_0"], list(reversed(AGENTS))):
+        some = state.observations(*args, agents)
+        assert list(some) == agents
+        for agent in agents:
+            np.testing.assert_array_equal(some[agent], every[agent])
+            assert some[agent].dtype == np.float32 and some[agent].shape == every[agent].shape
+    assert state.observations(*args, []) == {}
+    with pytest.raises(KeyError, match="red_0"):
+        state.observations(*args, ["red_0"])
+    again = state.observations(*args)
+    kept = again["blue_1"].copy()
+    again["blue_0"][:] = 42.0
+    np.testing.assert_array_equal(again["blue_1"], kept)
+    # One agent's vector alone (build) is its row among several (build_many), and yellow's
+    # is blue's turned by pi: the same robots' values, signed, goals swapped.
+    builder = state.builder
+    statuses = [((0.5 * k - 0.7, 0.2 * k - 0.3, 0.4 * k), k % 2 == 0, 0.02 * k)
+                for k in range(4)]
+    snap = builder.snapshot(statuses, state.tracker, arena.time_ms)
+    blue0 = builder.build(1.0, 0, 1, (2, 3), snap, (1, 2), 0.7, 1.5)
+    yellow0 = builder.build(-1.0, 2, 3, (0, 1), snap, (2, 1), 0.7, 1.5)
+    pools = (builder.pool(1.0, snap, (1, 2), 0.7, 1.5)
+             + builder.pool(-1.0, snap, (2, 1), 0.7, 1.5))
+    half = len(pools) // 2
+    picks = np.array([builder.picks(0, 1, (2, 3), 4),
+                      [i + half for i in builder.picks(2, 3, (0, 1), 4)]])
+    both = builder.build_many(pools, picks)
+    np.testing.assert_array_equal(both[0], blue0)
+    np.testing.assert_array_equal(both[1], yellow0)
+    ix = OBS_INDEX
+    for field in ("x", "y", "cos", "sin", "vx", "vy"):  # robot 0 is blue's self, yellow's opp0
+        assert yellow0[ix[f"opp0_vision_{field}"]] == -blue0[ix[f"self_vision_{field}"]]
+    assert yellow0[ix["opp0_vision_age"]] == blue0[ix["self_vision_age"]]
+    assert (yellow0[ix["goals_for"]], yellow0[ix["goals_against"]]) == (2, 1)
+    assert blue0[ix["self_status_x"]] == np.float32(-0.7)  # statuses[0]'s x, blue's frame

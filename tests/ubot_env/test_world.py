@@ -165,6 +165,9 @@ def test_the_read_out_is_the_rule_on_the_bodies_after_every_step_and_teleport():
             gap, lateral = world._mouth(i)
             seen = abs(lateral) <= rp.mouth_width / 2 and -radius <= gap <= rp.ball_sensor_range
             assert world.ball_sensor(i) is seen
+        # All sensors in one call, and the ball's position alone: the same readings.
+        assert world.ball_sensors() == [float(world.ball_sensor(i)) for i in range(2)]
+        assert world.ball_xy() == world.ball_state()[:2]
 
     seen_any = False
     for k in range(200):
