@@ -189,6 +189,19 @@ def test_every_compiled_module_exists_as_source():
         assert build.module_file(module) is not None, module
 
 
+def test_the_c_extensions_are_sources_of_the_build_and_built_into_it():
+    """An edited C source makes the build stale like an edited module; a current build has
+    each extension where its package imports it from."""
+    sources = build.source_digests()
+    for module, source in build.C_EXTENSIONS.items():
+        assert (ROOT / source).is_file() and source in sources, source
+        package, name = module.rsplit(".", 1)
+        assert build.module_file(package) is not None  # beside a package of ours
+        if compiled.state().active:
+            built = list((compiled.NATIVE_DIR / package.replace(".", "/")).glob(f"{name}.*"))
+            assert built, f"{module}: not in the current build"
+
+
 def test_the_loader_names_no_module_of_any_package():
     """The firmware package must not know the simulator, not even in a string: the list of
     what to compile lives with the builder, and the loader trusts the manifest."""

@@ -55,18 +55,27 @@ COMPILED_MODULES = (
     "agents.baseline",
 )
 
+# C extensions built beside them: module -> its source. Each is optional to the module that
+# imports it (that module runs without it, to the same results).
+C_EXTENSIONS = {
+    "ubot_env.bitgen_calls": "ubot_env/bitgen_calls.c",  # numpy bit-generator calls, direct
+}
+
 # mypy options for the compile: the imported libraries (numpy, pymunk) are typed as far as
 # their stubs go; the modules not compiled are read, not checked.
 MYPY_FLAGS = ("--ignore-missing-imports", "--follow-imports=silent")
 
 _SETUP = """
 import sys
-from setuptools import setup
+import numpy
+from setuptools import Extension, setup
 from mypyc.build import mypycify
 
 flags, paths, target = {flags!r}, {paths!r}, sys.argv[3]
+c_extensions = [Extension(name, [source], include_dirs=[numpy.get_include()])
+                for name, source in {c_extensions!r}.items()]
 setup(name={group!r}, ext_modules=mypycify([*flags, *paths], group_name={group!r},
-                                           opt_level="3", target_dir=target),
+                                           opt_level="3", target_dir=target) + c_extensions,
       script_args=["build_ext", "--build-lib", sys.argv[1], "--build-temp", sys.argv[2]])
 """
 
@@ -129,8 +138,10 @@ def _imported_parents(module: str) -> list[str]:
 
 def source_digests(root: Path = loader.ROOT) -> dict[str, str]:
     """Each file the build depends on (relative to ``root``) and its digest: the compiled
-    modules' closure, and this file, whose list and flags say what the build is."""
-    files = set(dependency_closure(root=root).values()) | {root / "ubot_compiled" / "build.py"}
+    modules' closure, the C extensions' sources, and this file, whose lists and flags say
+    what the build is."""
+    files = (set(dependency_closure(root=root).values()) | {root / "ubot_compiled" / "build.py"}
+             | {root / source for source in C_EXTENSIONS.values()})
     return {str(path.relative_to(root)): loader.file_digest(path)
             for path in sorted(files)}
 
@@ -158,7 +169,8 @@ def build(out: Path = loader.NATIVE_DIR, verbose: bool = False) -> float:
         script = Path(scratch) / "setup_native.py"
         script.write_text(_SETUP.format(flags=MYPY_FLAGS + ("--cache-dir",
                                                             str(Path(scratch) / "mypy")),
-                                        paths=paths, group=loader.GROUP))
+                                        paths=paths, group=loader.GROUP,
+                                        c_extensions=C_EXTENSIONS))
         env = {**os.environ, "MYPY_CACHE_DIR": str(Path(scratch) / "mypy")}
         run = subprocess.run([sys.executable, str(script), str(lib), str(temp), str(target)],
                              cwd=root, capture_output=not verbose, text=True, env=env)

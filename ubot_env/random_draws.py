@@ -8,9 +8,11 @@ function that gives the very same integers from the very same bit-generator stat
 draw: numpy takes such an integer (n up to 2**32 - 1) from one 32-bit output of the bit
 generator by Lemire's multiply-and-reject method, and so does this, through the bit
 generator's public cffi interface; its ``random()`` is the bit generator's ``next_double``,
-which is what ``rng.random()`` returns. It checks once per bit-generator type that it
-reproduces numpy, and otherwise (or with no cffi) just calls ``rng.integers`` and
-``rng.random``. The function pickles and deep-copies as the same function of the copied
+which is what ``rng.random()`` returns. With the compiled build it calls those two through
+``ubot_env.bitgen_calls`` (a C extension: the bit generator's functions from its capsule,
+about 30 ns a call where cffi's take 300). It checks once per bit-generator type that it
+reproduces numpy, and otherwise (or with neither way to call) just calls ``rng.integers``
+and ``rng.random``. The function pickles and deep-copies as the same function of the copied
 generator (an env copies exactly, see ``ubot_env.world``).
 """
 
@@ -20,6 +22,12 @@ import functools
 from typing import Any, Final
 
 import numpy as np
+
+try:  # the compiled build's direct calls (ubot_env/bitgen_calls.c, ubot_compiled.build)
+    from ubot_env.bitgen_calls import next_double as _capsule_next_double
+    from ubot_env.bitgen_calls import next_uint32 as _capsule_next_uint32
+except ImportError:  # plain Python, or no build: the bit generator's cffi interface
+    _capsule_next_double = _capsule_next_uint32 = None
 
 _U32: Final = 0xFFFFFFFF
 
@@ -53,9 +61,7 @@ class IntegerDraws:
         self._next_double: Any = None
         self._state: Any = None
         if not check or _reproduces_numpy(type(rng.bit_generator)):
-            interface = rng.bit_generator.cffi
-            self._next_uint32, self._state = interface.next_uint32, interface.state
-            self._next_double = interface.next_double
+            self._next_uint32, self._next_double, self._state = _calls(rng.bit_generator)
 
     def random(self) -> float:
         """``rng.random()``: one double in [0, 1), the same one from the same state. numpy
@@ -89,13 +95,22 @@ class IntegerDraws:
         return IntegerDraws, (self.rng,)
 
 
+def _calls(bit_generator: np.random.BitGenerator) -> tuple[Any, Any, Any]:
+    """(next_uint32, next_double, their argument) of ``bit_generator``: the direct calls
+    where the compiled build has them, else its cffi interface (ImportError without cffi)."""
+    if _capsule_next_uint32 is not None:
+        return _capsule_next_uint32, _capsule_next_double, bit_generator.capsule
+    interface = bit_generator.cffi
+    return interface.next_uint32, interface.next_double, interface.state
+
+
 @functools.cache
 def _reproduces_numpy(kind: type[np.random.BitGenerator]) -> bool:
     """Whether draws through the cffi interface equal numpy's for this bit generator."""
     try:
         ours, theirs = np.random.Generator(kind(20150)), np.random.Generator(kind(20150))
         draw = IntegerDraws(ours, check=False)
-    except Exception:  # pragma: no cover - no cffi, or a bit generator without a seed
+    except Exception:  # pragma: no cover - no way to call, or a bit generator without a seed
         return False
     # Small and large ranges, one whose rejection threshold bites, and other draws between.
     for k in range(2000):

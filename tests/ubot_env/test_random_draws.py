@@ -38,3 +38,31 @@ def test_random_is_generator_random_draw_for_draw(kind):
         if k % 7 == 0:
             assert np.array_equal(ours.random(4), theirs.random(4))
     assert np.array_equal(ours.bit_generator.random_raw(9), theirs.bit_generator.random_raw(9))
+
+
+def test_the_compiled_build_calls_the_bit_generator_directly_and_refuses_anything_else():
+    """With the compiled build, the draws take the bit generator's functions from its
+    capsule (ubot_env/bitgen_calls.c), not through cffi; the tests above check that they
+    give numpy's numbers either way."""
+    import ubot_compiled
+    import ubot_env.random_draws as random_draws
+
+    if not ubot_compiled.state().active:
+        assert random_draws._capsule_next_uint32 is None  # plain Python: cffi's calls
+        pytest.skip("plain Python: the draws call the bit generator through cffi (tested "
+                    "above); the direct calls are the compiled build's")
+    from ubot_env import bitgen_calls
+
+    rng = np.random.default_rng(3)
+    draw = integer_draws(rng)
+    assert draw._next_uint32 is bitgen_calls.next_uint32
+    assert draw._state is not None and type(draw._state).__name__ == "PyCapsule"
+    twin = np.random.default_rng(3)
+    assert bitgen_calls.next_uint32(rng.bit_generator.capsule) == \
+        int(twin.bit_generator.cffi.next_uint32(twin.bit_generator.cffi.state))
+    assert bitgen_calls.next_double(rng.bit_generator.capsule) == twin.random()
+    for wrong in (None, 3, rng, b"BitGenerator"):
+        with pytest.raises((TypeError, ValueError)):
+            bitgen_calls.next_uint32(wrong)
+        with pytest.raises((TypeError, ValueError)):
+            bitgen_calls.next_double(wrong)
