@@ -293,7 +293,7 @@ class Firmware:
             self._stopped = False
             self._target_x, self._target_y, self._target_theta = self._x, self._y, self._theta
             self._reset_loops()
-        validity = cmd.validity
+        validity: int = cmd.validity  # typed: the packet's fields are Any (packet_types)
         if validity & VALID_TARGET:
             test = self._tuning.test
             if test is not None:  # the team server takes the robot back
@@ -309,7 +309,8 @@ class Firmware:
             self._target_commanded = True
         if validity & VALID_VISION:
             # Sec. 3.2: the frame was captured its age before the packet arrived.
-            capture_ms = arrived_ms - round(cmd.vision_age * 1000.0) - self._age_offset_ms
+            age: float = cmd.vision_age
+            capture_ms = arrived_ms - round(age * 1000.0) - self._age_offset_ms
             self._pending_vision.append((capture_ms, cmd.vision_x, cmd.vision_y,
                                          cmd.vision_theta))
         if validity & VALID_BALL:

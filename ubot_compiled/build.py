@@ -33,7 +33,8 @@ COMPILED_MODULES = (
     "controllers.fusion",
     "controllers.scheduler",
     "controllers.ball",
-    "controllers.packets",  # the codec; its value classes stay in packet_types
+    "controllers.packet_types",  # the packets' values: built by every decode, read by name
+    "controllers.packets",  # the codec
     "controllers.link",
     "controllers.tuning",  # online tuning: its replies ride on every status packet
     "controllers.hal",  # NativeHal: the firmware's calls to the simulator's HAL, native
