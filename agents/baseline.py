@@ -46,6 +46,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Callable
+from typing import Final
 
 import numpy as np
 
@@ -64,6 +65,10 @@ from agents.geometry import (
 from agents.team import Actions, Observations, TeamSpec
 from teamserver.observation import AGE_CAP, ObservedRobot, TeamCommand, decode_observation
 from ubot_env.params import BallParams, RobotParams
+
+# math functions without a mypyc primitive, bound once: compiled, math.<name>(...) looks
+# the name up in the module at every call, a third of the call's cost.
+_hypot: Final = math.hypot
 
 # --- the robot and the ball: the default U-bot's; TeamSpec gives the real ones --------
 _ROBOT, _BALL = RobotParams(), BallParams()
@@ -122,7 +127,7 @@ SUPPORT_DISTANCE = CLEAR_ZONE + 0.4  # m; where the attacker waits meanwhile, fr
 # --- the ball and the robots (pure, team frame) ---------------------------------------------
 def extrapolate_ball(ball: ObservedRobot, deceleration: float = BALL_DECELERATION) -> Point:
     """Where a ball seen ``ball.age`` s ago is now, rolling on along its velocity."""
-    speed = math.hypot(ball.vx, ball.vy)
+    speed = _hypot(ball.vx, ball.vy)
     if speed < 1e-6 or ball.age <= 0.0:
         return ball.x, ball.y
     t = min(ball.age, speed / deceleration)  # it stops after speed/deceleration
@@ -132,7 +137,7 @@ def extrapolate_ball(ball: ObservedRobot, deceleration: float = BALL_DECELERATIO
 
 def rolled_velocity(ball: ObservedRobot, deceleration: float = BALL_DECELERATION) -> Point:
     """The velocity of a ball seen ``ball.age`` s ago, now (rolling slows it)."""
-    speed = math.hypot(ball.vx, ball.vy)
+    speed = _hypot(ball.vx, ball.vy)
     if speed < 1e-6:
         return 0.0, 0.0
     factor = max(0.0, speed - deceleration * max(0.0, ball.age)) / speed

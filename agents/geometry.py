@@ -4,6 +4,13 @@ radians (any frame; the baseline team uses its team frame)."""
 from __future__ import annotations
 
 import math
+from typing import Final
+
+# math functions without a mypyc primitive, bound once: compiled, math.<name>(...) looks
+# the name up in the module at every call, a third of the call's cost.
+_hypot: Final = math.hypot
+_atan2: Final = math.atan2
+_remainder: Final = math.remainder
 
 Point = tuple[float, float]
 
@@ -16,7 +23,7 @@ def sub(a: Point, b: Point) -> Point:
 
 
 def norm(a: Point) -> float:
-    return math.hypot(a[0], a[1])
+    return _hypot(a[0], a[1])
 
 
 def unit(a: Point, fallback: Point = (1.0, 0.0)) -> Point:
@@ -25,7 +32,7 @@ def unit(a: Point, fallback: Point = (1.0, 0.0)) -> Point:
 
 
 def angle_of(a: Point) -> float:
-    return math.atan2(a[1], a[0])
+    return _atan2(a[1], a[0])
 
 
 def from_angle(theta: float) -> Point:
@@ -34,7 +41,7 @@ def from_angle(theta: float) -> Point:
 
 def angle_diff(a: float, b: float) -> float:
     """a − b wrapped to [−π, π]."""
-    return math.remainder(a - b, 2 * math.pi)
+    return _remainder(a - b, 2 * math.pi)
 
 
 def ball_frame(point: Point, ball: Point, direction: Point) -> tuple[float, float]:
@@ -55,7 +62,7 @@ def segment_distance(p: Point, a: Point, b: Point) -> float:
     t = 0.0 if length2 < 1e-12 else ((p[0] - ax) * abx + (p[1] - ay) * aby) / length2
     t = t if t > 0.0 else 0.0  # max(0.0, t), NaN and -0.0 included
     t = t if t < 1.0 else 1.0  # min(1.0, t)
-    return math.hypot(p[0] - (ax + t * abx), p[1] - (ay + t * aby))
+    return _hypot(p[0] - (ax + t * abx), p[1] - (ay + t * aby))
 
 
 def line_clearance(a: Point, b: Point, obstacles: list[Point]) -> float:

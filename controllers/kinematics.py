@@ -10,6 +10,10 @@ R is the distance from the robot's centre to a wheel's contact point.
 import math
 from typing import Final
 
+# math functions without a mypyc primitive, bound once: compiled, math.<name>(...) looks
+# the name up in the module at every call, a third of the call's cost.
+_remainder: Final = math.remainder
+
 # Final: compiled, each is a C static rather than a dict lookup per use.
 SQRT3: Final = math.sqrt(3.0)
 HALF_SQRT3: Final = 0.5 * SQRT3
@@ -59,7 +63,7 @@ def wrap_angle(angle: float) -> float:
         return wrapped
     # Far from zero that subtraction cancels (8.1e15 rad came out as -4.0, and a status
     # packet then carried -229 degrees): the exact remainder instead, in [-pi, pi]
-    exact = math.remainder(angle, TWO_PI)
+    exact = _remainder(angle, TWO_PI)
     return -PI if exact >= PI else exact
 
 

@@ -1,6 +1,7 @@
 """The Position Control task (Sec. 3, Fig. 6): three world-frame PIDs -> wheel set points."""
 
 import math
+from typing import Final
 
 from mypy_extensions import mypyc_attr
 
@@ -12,6 +13,10 @@ from controllers.kinematics import (
     wrap_angle,
 )
 from controllers.pid import Pid, PidGains
+
+# math functions without a mypyc primitive, bound once: compiled, math.<name>(...) looks
+# the name up in the module at every call, a third of the call's cost.
+_hypot: Final = math.hypot
 
 
 @mypyc_attr(serializable=True)  # pickles without calling __init__
@@ -64,7 +69,7 @@ class PositionController:
         """One period: fused pose and target (m, m, rad) -> wheel set points (m/s)."""
         # Speed cap: the robot's limit, and the braking curve v = sqrt(2*a*d) that stops it
         # on the target.
-        cap = math.sqrt(2.0 * self._decel * math.hypot(target_x - x, target_y - y))
+        cap = math.sqrt(2.0 * self._decel * _hypot(target_x - x, target_y - y))
         if cap > self._max_speed:
             cap = self._max_speed
         vx, vy = limit_planar_speed(self.x_pid.update(target_x, x, dt),
@@ -111,7 +116,7 @@ def _slew(old_x: float, old_y: float, new_x: float, new_y: float, speed_up: floa
     ``speed_up``."""
     dx = new_x - old_x
     dy = new_y - old_y
-    speed = math.hypot(old_x, old_y)
+    speed = _hypot(old_x, old_y)
     if speed > 0.0:
         ux = old_x / speed
         uy = old_y / speed
@@ -126,7 +131,7 @@ def _slew(old_x: float, old_y: float, new_x: float, new_y: float, speed_up: floa
         against = 0.0
         px = dx
         py = dy
-    rest = math.hypot(px, py)
+    rest = _hypot(px, py)
     if rest > speed_up:
         px *= speed_up / rest
         py *= speed_up / rest

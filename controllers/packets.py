@@ -21,6 +21,8 @@ which field and byte was wrong.
 import math
 from typing import Any, Final
 
+from mypy_extensions import i64
+
 from controllers.kinematics import wrap_angle
 from controllers.packet_types import (  # noqa: F401 - re-exported: the codec's values
     COMMAND_LENGTH,
@@ -65,6 +67,17 @@ _STATUS_FIELDS: tuple[tuple[str, int, bool], ...] = (
 )
 
 
+def _layout(table: tuple[tuple[str, int, bool], ...]) -> bytes:
+    """A table as _read_fields walks it: a byte per field, its width, plus 0x80 if signed
+    (indexing bytes is native once compiled, where each row of the table is a tuple to
+    unpack and unbox)."""
+    return bytes(width | (0x80 if signed else 0) for _, width, signed in table)
+
+
+_COMMAND_LAYOUT: Final = _layout(_COMMAND_FIELDS)
+_STATUS_LAYOUT: Final = _layout(_STATUS_FIELDS)
+_SIGNED: Final = 0x80  # a layout byte's flag: the field has a sign
+
 # Final: mypyc folds them into the code (a plain module global is a dict lookup per use).
 _PLUS: Final = 43  # ord("+")
 _MINUS: Final = 45  # ord("-")
@@ -77,29 +90,31 @@ _RADIANS_PER_DEGREE: Final = math.pi / 180.0
 
 
 def _read_fields(data: bytes | bytearray, start: int, length: int,
-                 table: tuple[tuple[str, int, bool], ...]) -> list[int] | None:
-    """The fields' integers, in table order, or None unless ``data`` is exactly the start
-    byte, each field (a sign, then digits, where signed; ASCII digits only) and the
-    terminator. A loop over the bytes, not a regular expression and ``int`` per field:
-    the link decodes over a hundred packets a second per robot."""
+                 layout: bytes) -> list[int] | None:
+    """The fields' integers, in table order (``layout``: :func:`_layout` of the table), or
+    None unless ``data`` is exactly the start byte, each field (a sign, then digits, where
+    signed; ASCII digits only) and the terminator. A loop over the bytes, not a regular
+    expression and ``int`` per field: the link decodes over a hundred packets a second per
+    robot."""
     raw = data if isinstance(data, bytes) else bytes(data)  # one type: compiled, bytes index fast
     if len(raw) != length or raw[0] != start or raw[length - 1] != TERMINATOR:
         return None
     fields = []
-    i = 1
-    for _, width, signed in table:
-        end = i + width
+    i: i64 = 1  # i64: native machine integers once compiled (no tag checks), int otherwise
+    for k in range(len(layout)):
+        code: i64 = layout[k]
+        end: i64 = i + (code & ~_SIGNED)
         negative = False
-        if signed:
-            sign = raw[i]
+        if code & _SIGNED:
+            sign: i64 = raw[i]
             if sign == _MINUS:
                 negative = True
             elif sign != _PLUS:
                 return None
             i += 1
-        value = 0
+        value: i64 = 0
         while i < end:
-            digit = raw[i]
+            digit: i64 = raw[i]
             if digit < _ZERO or digit > _NINE:
                 return None
             value = value * 10 + (digit - _ZERO)
@@ -158,7 +173,7 @@ def decode_command(data: Data) -> CommandPacket:
     """37 bytes -> CommandPacket in SI units; raises PacketError."""
     if not (isinstance(data, bytes) or isinstance(data, bytearray)):
         raise PacketError(f"command packet: expected bytes, got {type(data).__name__}", "type")
-    fields = _read_fields(data, COMMAND_START, COMMAND_LENGTH, _COMMAND_FIELDS)
+    fields = _read_fields(data, COMMAND_START, COMMAND_LENGTH, _COMMAND_LAYOUT)
     if fields is None:
         raise _explain(bytes(data), "command", COMMAND_START, COMMAND_LENGTH, _COMMAND_FIELDS)
     tx, ty, tth, vx, vy, vth, age, force, kick, dribbler, validity = fields
@@ -179,7 +194,7 @@ def decode_status(data: Data) -> StatusPacket:
     """33 bytes -> StatusPacket in SI units; raises PacketError."""
     if not (isinstance(data, bytes) or isinstance(data, bytearray)):
         raise PacketError(f"status packet: expected bytes, got {type(data).__name__}", "type")
-    fields = _read_fields(data, STATUS_START, STATUS_LENGTH, _STATUS_FIELDS)
+    fields = _read_fields(data, STATUS_START, STATUS_LENGTH, _STATUS_LAYOUT)
     if fields is None:
         raise _explain(bytes(data), "status", STATUS_START, STATUS_LENGTH, _STATUS_FIELDS)
     tx, ty, tth, x, y, th, force, kick_and_possession, dribbler = fields

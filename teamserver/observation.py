@@ -33,6 +33,10 @@ from teamserver.records import Record
 from teamserver.team_frame import Pose
 from teamserver.vision import VisionFrame
 
+# math functions without a mypyc primitive, bound once: compiled, math.<name>(...) looks
+# the name up in the module at every call, a third of the call's cost.
+_remainder: Final = math.remainder
+
 AGE_CAP = 5.0  # s; ages (and never-seen objects) read as this at most
 ROBOT_SPEED_CAP = 5.0  # m/s; far above the U-bot's 1.9 m/s top speed
 BALL_SPEED_CAP = 10.0  # m/s; above a 2.8 m/s kick from a robot at full speed
@@ -470,7 +474,7 @@ class ActionCodec:
         if self.relative:
             x, y, theta = own_pose
             command = TeamCommand(command.x - x, command.y - y,
-                                  math.remainder(command.theta - theta, 2 * math.pi),
+                                  _remainder(command.theta - theta, 2 * math.pi),
                                   command.kick, command.kick_force, command.dribbler)
         return self.encode(command)
 
@@ -480,7 +484,7 @@ class ActionCodec:
             raise ValueError(f"kick must be one of {KICK_CHOICES} (got {command.kick!r})")
         if not 1 <= command.kick_force <= 9:
             raise ValueError(f"kick_force must be 1..9 (got {command.kick_force!r})")
-        theta = math.remainder(command.theta, 2 * math.pi) / math.pi
+        theta = _remainder(command.theta, 2 * math.pi) / math.pi
         a = np.array([command.x / self.scale_x, command.y / self.scale_y, theta,
                       (-1.0, 0.0, 1.0)[KICK_CHOICES.index(command.kick)],
                       (command.kick_force - 1) / 4 - 1, 1.0 if command.dribbler else -1.0],

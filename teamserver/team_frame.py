@@ -9,6 +9,11 @@ the world in the world frame.
 from __future__ import annotations
 
 import math
+from typing import Final
+
+# math functions without a mypyc primitive, bound once: compiled, math.<name>(...) looks
+# the name up in the module at every call, a third of the call's cost.
+_remainder: Final = math.remainder
 
 TEAMS = ("blue", "yellow")
 TEAM_SIGN = {"blue": 1.0, "yellow": -1.0}  # world = sign · team frame (a turn by π)
@@ -19,7 +24,7 @@ def to_team_frame(team: str, x: float, y: float, theta: float) -> Pose:
     """A world pose in ``team``'s frame (it attacks +x there)."""
     if team == "blue":
         return x, y, theta
-    return -x, -y, math.remainder(theta + math.pi, 2 * math.pi)
+    return -x, -y, _remainder(theta + math.pi, 2 * math.pi)
 
 
 def from_team_frame(team: str, x: float, y: float, theta: float) -> Pose:

@@ -31,6 +31,10 @@ from ubot_env.vision_profiles import (  # noqa: F401 - re-exported: the profiles
     vision_profile,
 )
 
+# math functions without a mypyc primitive, bound once: compiled, math.<name>(...) looks
+# the name up in the module at every call, a third of the call's cost.
+_remainder: Final = math.remainder
+
 NEVER_MS: Final = 1 << 62  # ms; "no frame in flight", later than any simulation time
 _TWO_PI: Final = 2 * math.pi  # rad
 
@@ -61,6 +65,26 @@ class VisionServer:
         self.frames_dropped = 0
         self.frames_blacked_out = 0  # captured during the profile's outage
 
+    @property
+    def profile(self) -> VisionProfile:
+        return self._profile
+
+    @profile.setter
+    def profile(self, profile: VisionProfile) -> None:
+        # The fields each capture reads, kept native (a VisionProfile field is a read by name).
+        self._profile = profile
+        self._frame_rate = profile.frame_rate
+        self._latency_ms = profile.latency_ms
+        self._jitter_ms = profile.jitter_ms
+        self._position_noise = profile.position_noise
+        self._heading_noise = profile.heading_noise
+        self._ball_noise = profile.ball_noise
+        self._frame_drop = profile.frame_drop
+        self._detection_miss = profile.detection_miss
+        self._unseen_latency_ms = profile.unseen_latency_ms
+        self._outage_start_ms = profile.outage_start_ms
+        self._outage_ms = profile.outage_ms
+
     def reset(self, now_ms: int, rng: np.random.Generator | None = None) -> None:
         if rng is not None:
             self.rng = rng
@@ -82,29 +106,28 @@ class VisionServer:
         the arena passes an array's slice)."""
         if now_ms < self.next_capture_ms:
             return
-        p = self.profile
         self._frame += 1
         # Integer arithmetic: frame k is captured at epoch + floor(k·1000/fps) ms.
-        self.next_capture_ms = self._epoch_ms + self._frame * 1000 // p.frame_rate
+        self.next_capture_ms = self._epoch_ms + self._frame * 1000 // self._frame_rate
         rng = self.rng
         draws = self._draws = draws_for(self._draws, rng)  # set up once per generator
-        if p.outage_ms and p.outage_start_ms is not None:
-            since = now_ms - self._epoch_ms - p.outage_start_ms
-            if 0 <= since < p.outage_ms:
+        if self._outage_ms and self._outage_start_ms is not None:
+            since = now_ms - self._epoch_ms - self._outage_start_ms
+            if 0 <= since < self._outage_ms:
                 self.frames_blacked_out += 1
                 return
-        if p.frame_drop and draws.random() < p.frame_drop:  # rng.random()
+        if self._frame_drop and draws.random() < self._frame_drop:  # rng.random()
             self.frames_dropped += 1
             return
         n = self.n_robots
         # Python floats from here (unboxed, once compiled): the same arithmetic as on numpy
         # scalars, at a fraction of the cost per operation.
         noise: list[float] = rng.standard_normal(3 * n + 2).tolist()
-        miss: float = p.detection_miss
+        miss: float = self._detection_miss
         misses: list[bool] = ([u < miss for u in rng.random(n + 1).tolist()] if miss
                               else [False] * (n + 1))
-        position_noise: float = p.position_noise
-        heading_noise: float = p.heading_noise
+        position_noise: float = self._position_noise
+        heading_noise: float = self._heading_noise
         rows: list[list[float]] = np.asarray(poses, dtype=np.float64).tolist()
         robots: list[tuple[float, float, float] | None] = []
         for i in range(n):
@@ -118,22 +141,22 @@ class VisionServer:
             robots.append((
                 x + position_noise * noise[3 * i],
                 y + position_noise * noise[3 * i + 1],
-                math.remainder(theta + heading_noise * noise[3 * i + 2], _TWO_PI),
+                _remainder(theta + heading_noise * noise[3 * i + 2], _TWO_PI),
             ))
         ball: tuple[float, float] | None = None
         if not misses[n]:
             bx: float = float(ball_xy[0])
             by: float = float(ball_xy[1])
-            ball_noise: float = p.ball_noise
+            ball_noise: float = self._ball_noise
             ball = (bx + ball_noise * noise[3 * n], by + ball_noise * noise[3 * n + 1])
-        latency = p.latency_ms
-        if p.jitter_ms:
-            latency += draws(p.jitter_ms + 1)  # int(rng.integers(0, jitter + 1))
+        latency = self._latency_ms
+        if self._jitter_ms:
+            latency += draws(self._jitter_ms + 1)  # int(rng.integers(0, jitter + 1))
         arrival = max(now_ms + latency, self._last_arrival_ms)  # in order
         self._last_arrival_ms = arrival
         if not self._in_flight:
             self.next_arrival_ms = arrival  # in order: the head stays the first to arrive
-        self._in_flight.append(VisionFrame(self._frame, now_ms + p.unseen_latency_ms, arrival,
+        self._in_flight.append(VisionFrame(self._frame, now_ms + self._unseen_latency_ms, arrival,
                                            tuple(robots), ball))
 
     def poll(self, now_ms: int) -> list[VisionFrame]:
