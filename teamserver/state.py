@@ -15,7 +15,7 @@ import math
 import numbers
 import reprlib
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, Final
 
 import numpy as np
 from mypy_extensions import mypyc_attr
@@ -33,7 +33,7 @@ from teamserver.observation import (
 )
 from teamserver.team_frame import TEAM_SIGN, TEAMS
 
-_INF = math.inf
+_INF: Final = math.inf
 
 AGENTS = ("blue_0", "blue_1", "yellow_0", "yellow_1")  # the vision frames' robot order
 
@@ -60,6 +60,11 @@ def check_action(agent: str, action: Any) -> np.ndarray:
     Real numbers only: bool and integers count as numbers; complex (numpy would drop the
     imaginary part), text (numpy would parse ``"0.5"``), dates and objects do not.
     """
+    if type(action) is np.ndarray and action.shape == _ACTION_SHAPE \
+            and action.dtype in _PLAIN_FLOATS:  # the usual action: what the checks below do
+        a: np.ndarray = action.astype(np.float64)
+        _check_finite(agent, a.tolist())
+        return a
     try:
         a = np.asarray(action)
         if a.dtype.kind == "O":  # e.g. Python ints beyond int64 among floats
@@ -80,14 +85,22 @@ def check_action(agent: str, action: Any) -> np.ndarray:
     if a.shape != (ACTION_SIZE,):
         raise ValueError(f"{agent}: action must have shape ({ACTION_SIZE},) "
                          f"(got shape {a.shape})")
-    # On Python floats: for six numbers, a loop costs less than numpy's isfinite and any.
-    values = a.tolist()
+    _check_finite(agent, a.tolist())
+    return a
+
+
+_ACTION_SHAPE: Final = (ACTION_SIZE,)
+_PLAIN_FLOATS: Final = (np.dtype(np.float32), np.dtype(np.float64), np.dtype(np.float16))
+
+
+def _check_finite(agent: str, values: list[float]) -> None:
+    """A ValueError naming ``agent`` and the fields unless every value is finite. On Python
+    floats: for six numbers, a loop costs less than numpy's isfinite and any."""
     for v in values:
         if not -_INF < v < _INF:
             names = [ACTION_FIELDS[k][0] for k, v in enumerate(values) if not -_INF < v < _INF]
             raise ValueError(f"{agent}: action has non-finite values in {', '.join(names)} "
                              f"(got {values})")
-    return a
 
 
 @mypyc_attr(serializable=True)  # compiled: pickles without calling __init__

@@ -46,6 +46,7 @@ COMPILED_MODULES = (
     "ubot_env.sim_hal",
     "teamserver.team_frame",  # the turn into a team's frame: every command, both teams
     "teamserver.records",  # the base of the records below: built natively
+    "teamserver.ball_intent",  # BallIntent: one built at every change of the ball handling
     "teamserver.vision",  # VisionFrame: a frame captured every 17 ms
     "teamserver.client",
     "teamserver.observation",  # the vision tracks and the observation rows, every step
