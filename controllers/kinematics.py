@@ -69,7 +69,15 @@ def wrap_angle(angle: float) -> float:
 
 def limit_wheel_speeds(v1: float, v2: float, v3: float, limit: float) -> Vector3:
     """Scale all three set points by one factor so none exceeds limit (keeps the direction)."""
-    peak = max(abs(v1), abs(v2), abs(v3))
+    # max(abs(v1), abs(v2), abs(v3)) as max does it (a later value replaces the peak only
+    # if greater: a NaN stays where max would keep it), on unboxed floats once compiled.
+    peak = abs(v1)
+    a2 = abs(v2)
+    if a2 > peak:
+        peak = a2
+    a3 = abs(v3)
+    if a3 > peak:
+        peak = a3
     if peak <= limit:
         return (v1, v2, v3)
     scale = limit / peak

@@ -142,7 +142,7 @@ class LinkChannel:
                 self.bytes_corrupted += int(hit.size)
         latency_ms = self._latency_ms
         if self._jitter_ms:
-            latency_ms += draws(self._jitter_ms + 1)  # int(rng.integers(0, jitter + 1))
+            latency_ms += draws.integer(self._jitter_ms + 1)  # int(rng.integers(0, jitter + 1))
         latency_us = 1000 * latency_ms
         arrival = self._wire_free_us + latency_us
         if arrival < self._last_arrival_us:  # a stream: in order

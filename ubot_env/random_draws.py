@@ -75,6 +75,11 @@ class IntegerDraws:
         return value
 
     def __call__(self, n: int) -> int:
+        return self.integer(n)
+
+    def integer(self, n: int) -> int:
+        """The call itself, as a method: compiled callers call it natively, where calling
+        the object goes through Python's generic call (three times the draw's cost)."""
         next_uint32 = self._next_uint32
         if next_uint32 is None or not 1 < n <= _U32:
             # Another numpy, or an n numpy draws differently: nothing for n = 1, 64 bits

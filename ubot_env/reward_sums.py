@@ -8,7 +8,6 @@ plain Python).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -47,8 +46,10 @@ class RewardAccumulator:
                 row[k] = 0.0
         self.anchor(ball, robots)
 
-    def tick(self, possession: Sequence[float], duties: Any, tick_s: float) -> None:
-        """Per-tick terms: possession and energy."""
+    def tick(self, possession: list[float], duties: Any, tick_s: float) -> None:
+        """Per-tick terms: possession and energy (``possession``: per robot, 1.0 while its
+        ball sensor sees the ball; a list, read natively). Each update is written
+        ``x = x + ...``: compiled, ``+=`` on a list's item is a generic in-place add."""
         terms = self.terms
         rows: list[list[float]] = duties.tolist()
         if not len(terms) == len(possession) == len(rows):
@@ -57,18 +58,18 @@ class RewardAccumulator:
         for i in range(len(terms)):
             row = terms[i]
             held: float = possession[i]
-            row[3] += held * tick_s
+            row[3] = row[3] + held * tick_s
             wheels = rows[i]
             square = 0.0
             for duty in wheels:
                 square += duty * duty
             # The mean square duty, as sum / n (np.mean's arithmetic).
-            row[4] -= square / len(wheels) * tick_s
+            row[4] = row[4] - square / float(len(wheels)) * tick_s
 
     def goal(self, team_sign: float) -> None:
         """A goal by the team of sign ``team_sign`` (+1 blue, −1 yellow)."""
         for row, sign in zip(self.terms, self._signs, strict=True):
-            row[0] += 1.0 if sign == team_sign else -1.0
+            row[0] = row[0] + (1.0 if sign == team_sign else -1.0)
 
     def close(self, ball: Any, robots: Any) -> None:
         """Shaping up to here (before a restart, or at the step's end)."""
@@ -76,8 +77,8 @@ class RewardAccumulator:
         dist = np.hypot(robots[:, 0] - ball[0], robots[:, 1] - ball[1])
         closer: list[float] = (self._dist - dist).tolist()
         for row, sign, dc in zip(self.terms, self._signs, closer, strict=True):
-            row[1] += sign * progress
-            row[2] += dc
+            row[1] = row[1] + sign * progress
+            row[2] = row[2] + dc
 
     def rewards(self) -> np.ndarray:
         result: np.ndarray = np.array(self.terms) @ self.weights

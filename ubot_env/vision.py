@@ -151,7 +151,7 @@ class VisionServer:
             ball = (bx + ball_noise * noise[3 * n], by + ball_noise * noise[3 * n + 1])
         latency = self._latency_ms
         if self._jitter_ms:
-            latency += draws(self._jitter_ms + 1)  # int(rng.integers(0, jitter + 1))
+            latency += draws.integer(self._jitter_ms + 1)  # int(rng.integers(0, jitter + 1))
         arrival = max(now_ms + latency, self._last_arrival_ms)  # in order
         self._last_arrival_ms = arrival
         if not self._in_flight:
