@@ -97,3 +97,25 @@ def test_planar_limit_keeps_direction(vx: float, vy: float, limit: float) -> Non
     assert math.hypot(ox, oy) <= limit + 1e-12
     assert ox * vy == pytest.approx(oy * vx, abs=1e-12)  # parallel
     assert ox * vx + oy * vy >= 0.0  # same way
+
+
+def test_the_wheel_limit_takes_its_peak_exactly_as_max_would():
+    """limit_wheel_speeds finds the peak with comparisons, not the max builtin: the same
+    peak, so the same scale and the same bits, NaN, infinities and signed zeros included."""
+    import itertools
+
+    values = [0.0, -0.0, 0.7, -0.7, 2.5, -3.0, math.nan, math.inf, -math.inf, 1e-300]
+
+    def reference(v1, v2, v3, limit):
+        peak = max(abs(v1), abs(v2), abs(v3))
+        if peak <= limit:
+            return (v1, v2, v3)
+        scale = limit / peak
+        return (v1 * scale, v2 * scale, v3 * scale)
+
+    for v1, v2, v3 in itertools.product(values, repeat=3):
+        ours, theirs = limit_wheel_speeds(v1, v2, v3, 1.0), reference(v1, v2, v3, 1.0)
+        assert [(math.isnan(a), math.copysign(1.0, a), a if not math.isnan(a) else 0.0)
+                for a in ours] == \
+            [(math.isnan(b), math.copysign(1.0, b), b if not math.isnan(b) else 0.0)
+             for b in theirs], (v1, v2, v3)

@@ -66,3 +66,10 @@ def test_the_compiled_build_calls_the_bit_generator_directly_and_refuses_anythin
             bitgen_calls.next_uint32(wrong)
         with pytest.raises((TypeError, ValueError)):
             bitgen_calls.next_double(wrong)
+
+
+def test_the_draw_as_a_method_is_the_call():
+    ours, theirs = np.random.default_rng(8), np.random.default_rng(8)
+    by_method, by_call = integer_draws(ours), integer_draws(theirs)
+    for n in (2, 6, 491, 2**32 - 1, 2**40, 1):
+        assert [by_method.integer(n) for _ in range(50)] == [by_call(n) for _ in range(50)]
