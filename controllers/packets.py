@@ -66,17 +66,18 @@ _STATUS_FIELDS: tuple[tuple[str, int, bool], ...] = (
     ("kick_force", 1, False), ("kick_and_possession", 1, False), ("dribbler", 1, False),
 )
 
+_SIGNED: Final = 0x80  # a layout byte's flag: the field has a sign
+
 
 def _layout(table: tuple[tuple[str, int, bool], ...]) -> bytes:
-    """A table as _read_fields walks it: a byte per field, its width, plus 0x80 if signed
+    """A table as _read_fields walks it: a byte per field, its width, plus _SIGNED if signed
     (indexing bytes is native once compiled, where each row of the table is a tuple to
     unpack and unbox)."""
-    return bytes(width | (0x80 if signed else 0) for _, width, signed in table)
+    return bytes(width | (_SIGNED if signed else 0) for _, width, signed in table)
 
 
 _COMMAND_LAYOUT: Final = _layout(_COMMAND_FIELDS)
 _STATUS_LAYOUT: Final = _layout(_STATUS_FIELDS)
-_SIGNED: Final = 0x80  # a layout byte's flag: the field has a sign
 
 # Final: mypyc folds them into the code (a plain module global is a dict lookup per use).
 _PLUS: Final = 43  # ord("+")
