@@ -40,21 +40,22 @@ def test_random_is_generator_random_draw_for_draw(kind):
     assert np.array_equal(ours.bit_generator.random_raw(9), theirs.bit_generator.random_raw(9))
 
 
-def test_the_compiled_build_calls_the_bit_generator_directly_and_refuses_anything_else():
+def test_the_draws_call_the_bit_generator_directly_when_compiled_else_through_cffi():
     """With the compiled build, the draws take the bit generator's functions from its
-    capsule (ubot_env/bitgen_calls.c), not through cffi; the tests above check that they
-    give numpy's numbers either way."""
+    capsule (ubot_env/bitgen_calls.c), which refuse anything else; in plain Python they go
+    through its cffi interface. The tests above check that both give numpy's numbers."""
     import ubot_compiled
     import ubot_env.random_draws as random_draws
 
-    if not ubot_compiled.state().active:
-        assert random_draws._capsule_next_uint32 is None  # plain Python: cffi's calls
-        pytest.skip("plain Python: the draws call the bit generator through cffi (tested "
-                    "above); the direct calls are the compiled build's")
-    from ubot_env import bitgen_calls
-
     rng = np.random.default_rng(3)
     draw = integer_draws(rng)
+    if not ubot_compiled.state().active:
+        assert random_draws._capsule_next_uint32 is None
+        interface = rng.bit_generator.cffi
+        assert draw._next_uint32 is interface.next_uint32 and draw._state is interface.state
+        return
+    from ubot_env import bitgen_calls
+
     assert draw._next_uint32 is bitgen_calls.next_uint32
     assert draw._state is not None and type(draw._state).__name__ == "PyCapsule"
     twin = np.random.default_rng(3)
