@@ -30,12 +30,14 @@ from typing import Any
 import gymnasium
 import numpy as np
 import torch
+from numba import njit
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
 from teamserver.observation import OBS_INDEX, OBS_SIZE, clip_ufunc
 
 LENGTH_SCALE = 3.0  # m; offsets are divided by this (about the field's half length)
 BALL_ROLL_CAP_S = 1.0  # s; the ball is rolled on along its velocity by its age, at most this
+VELOCITY_SCALE = 3.0  # m/s; the ball's velocity in the robot's frame is divided by this
 OBJECTS = ("ball", "mate", "opp0", "opp1", "goal_for", "goal_against")
 OBSERVED = ("ball", "mate_status", "opp0_vision", "opp1_vision")  # OBJECTS' first four
 EGO_SIZE = len(OBJECTS) * 5 + 4 + 3 + 2
@@ -133,8 +135,112 @@ def ego_features(observations: Any, scale: Any, half_length: float, own: list[in
         ux, uy, ufx, ufy,
         to_goal / LENGTH_SCALE, ops.sqrt(own_x * own_x + own_y * own_y) / LENGTH_SCALE,
         ops.sqrt(mate_x * mate_x + mate_y * mate_y + 1e-9) / LENGTH_SCALE,
-        vx / 3.0, vy / 3.0])
+        vx / VELOCITY_SCALE, vy / VELOCITY_SCALE])
     return ops.cat([observations, objects.reshape(*objects.shape[:-2], -1), rest])
 
 
-__all__ = ["EgoFeatures", "EGO_SIZE", "ego_features", "ArrayOps", "TORCH", "NUMPY"]
+# --- the numpy form, compiled ------------------------------------------------------------
+# A match process computes the features for a handful of rows at every decision
+# (agents.numpy_policy), where ego_features' ~80 numpy calls cost ~50 µs a step for their
+# overhead alone. The kernel below is the same arithmetic, row by row in float32, in the
+# same order of operations: it gives ego_features(..., NUMPY)'s bits (a test holds the two
+# equal, bit for bit, on random, extreme and special rows). Any change to the features goes
+# into ego_features first, then here.
+_F32 = np.float32
+_LENGTH = _F32(LENGTH_SCALE)  # divided by, as ego_features does (not times a reciprocal)
+_CAP = _F32(BALL_ROLL_CAP_S)
+_TINY = _F32(1e-9)  # float32(1e-9), as numpy rounds the Python float against float32 rows
+_ZERO = _F32(0.0)
+_VELOCITY = _F32(VELOCITY_SCALE)
+
+
+@njit(cache=True)
+def _ego_rows(obs, scale, half, own, xs, ys, out):  # pragma: no cover - compiled by numba
+    """``out[r] = ego_features(obs[r], ...)`` for each row ``r`` of float32 ``obs``; ``half``
+    is the field's half length as float32, ``own``, ``xs``, ``ys`` int64 index arrays
+    (``xs``, ``ys``: OBSERVED's, in its order: the ball first, then the mate)."""
+    n_in = obs.shape[1]
+    n_objects = xs.shape[0] + 2  # OBJECTS: the observed ones, then the two goal centres
+    px = np.empty(n_objects, np.float32)
+    py = np.empty(n_objects, np.float32)
+    for r in range(obs.shape[0]):
+        for j in range(n_in):
+            out[r, j] = obs[r, j]
+        mx = obs[r, own[0]] * scale[own[0]]
+        my = obs[r, own[1]] * scale[own[1]]
+        c = obs[r, own[2]] * scale[own[2]]
+        s = obs[r, own[3]] * scale[own[3]]
+        age = obs[r, own[4]] * scale[own[4]]
+        bvx = obs[r, own[5]] * scale[own[5]]
+        bvy = obs[r, own[6]] * scale[own[6]]
+        if age < _ZERO:  # numpy's clip: a NaN stays, -0.0 stays
+            age = _ZERO
+        elif age > _CAP:
+            age = _CAP
+        for k in range(xs.shape[0]):
+            px[k] = obs[r, xs[k]] * scale[xs[k]]
+            py[k] = obs[r, ys[k]] * scale[ys[k]]
+        ball_x = px[0] + bvx * age
+        ball_y = py[0] + bvy * age
+        px[0], py[0] = ball_x, ball_y
+        px[n_objects - 2], py[n_objects - 2] = _ZERO + half, _ZERO
+        px[n_objects - 1], py[n_objects - 1] = _ZERO - half, _ZERO
+        j = n_in
+        for k in range(n_objects):
+            dx = px[k] - mx
+            dy = py[k] - my
+            out[r, j] = dx / _LENGTH
+            out[r, j + 1] = dy / _LENGTH
+            out[r, j + 2] = (c * dx + s * dy) / _LENGTH
+            out[r, j + 3] = (-s * dx + c * dy) / _LENGTH
+            out[r, j + 4] = np.sqrt(dx * dx + dy * dy + _TINY) / _LENGTH
+            j += 5
+        gx = half - ball_x
+        gy = -ball_y
+        to_goal = np.sqrt(gx * gx + gy * gy + _TINY)
+        ux = gx / to_goal
+        uy = gy / to_goal
+        own_x = ball_x + half
+        own_y = ball_y
+        mate_x = ball_x - px[1]
+        mate_y = ball_y - py[1]
+        out[r, j] = ux
+        out[r, j + 1] = uy
+        out[r, j + 2] = c * ux + s * uy
+        out[r, j + 3] = -s * ux + c * uy
+        out[r, j + 4] = to_goal / _LENGTH
+        out[r, j + 5] = np.sqrt(own_x * own_x + own_y * own_y) / _LENGTH
+        out[r, j + 6] = np.sqrt(mate_x * mate_x + mate_y * mate_y + _TINY) / _LENGTH
+        out[r, j + 7] = (c * bvx + s * bvy) / _VELOCITY
+        out[r, j + 8] = (-s * bvx + c * bvy) / _VELOCITY
+
+
+class EgoRows:
+    """``ego_features(obs, scale, half_length, own, x, y, NUMPY)`` for 2-D float32 rows,
+    through the compiled kernel: the same bits, for a rollout step's few rows at a
+    fraction of the cost (``agents.numpy_policy``)."""
+
+    def __init__(self, scale: Any, half_length: float, own: list[int], x: list[int],
+                 y: list[int]) -> None:
+        self.scale = np.ascontiguousarray(scale, np.float32)
+        self.half = np.float32(half_length)
+        self.own = np.asarray(own, np.int64)
+        self.x, self.y = np.asarray(x, np.int64), np.asarray(y, np.int64)
+        observed = (len(OBSERVED),)
+        if self.own.shape != (7,) or self.x.shape != observed or self.y.shape != observed:
+            raise ValueError(f"EgoRows needs 7 own indices and {len(OBSERVED)} x and y "
+                             f"indices, one per observed object ({', '.join(OBSERVED)}) "
+                             f"(got {self.own.shape}, {self.x.shape}, {self.y.shape})")
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.ascontiguousarray(obs, np.float32)
+        if obs.ndim != 2 or obs.shape[1] < self.scale.shape[0]:
+            raise ValueError(f"EgoRows needs rows of at least {self.scale.shape[0]} entries "
+                             f"(got shape {obs.shape})")
+        out = np.empty((obs.shape[0], obs.shape[1] + EGO_SIZE), np.float32)
+        _ego_rows(obs, self.scale, self.half, self.own, self.x, self.y, out)
+        return out
+
+
+__all__ = ["EgoFeatures", "EGO_SIZE", "ego_features", "ArrayOps", "TORCH", "NUMPY",
+           "EgoRows", "VELOCITY_SCALE"]

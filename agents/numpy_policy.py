@@ -5,11 +5,14 @@ decision, the actions of its robots, the critic's values and the actions' log-pr
 for a handful of rows. Through torch and SB3's distribution objects that is about a hundred
 library calls of a few microseconds each: 0.6 ms a decision on this machine, half of a
 match step (docs/performance.md). The same arithmetic in numpy on the policy's weights
-costs a fraction of that. :func:`numpy_policy` reads the weights of an SB3
+costs a fraction of that (a step of four rows, two matches' robots, ~70 µs), its
+elementwise parts in two compiled (numba) calls that give numpy's bits: the features and
+the Gaussian draw with its log-probabilities. :func:`numpy_policy` reads the weights of an SB3
 ``ActorCriticPolicy`` made of the parts this project trains with:
 
 * the features: SB3's ``FlattenExtractor`` (the observation as it is) or
-  ``agents.ego_features.EgoFeatures`` (the same function, run on numpy arrays);
+  ``agents.ego_features.EgoFeatures`` (the same function's numpy arithmetic, compiled:
+  ``EgoRows``, its bits);
 * the actor's and the critic's ``Linear`` layers with ReLU or tanh between them
   (``MlpExtractor``), shared features;
 * a diagonal Gaussian with state-independent log σ (``DiagGaussianDistribution``).
@@ -28,6 +31,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 
@@ -78,12 +82,40 @@ class NumpyPolicy:
         features = self.features(obs)
         mean = self._run(self._actor, features)
         noise = rng.standard_normal(mean.shape, dtype=np.float32)
-        actions = mean + self._std * noise
-        # log N(a; μ, σ) summed over the action's dimensions, as SB3's Normal.log_prob
-        deviation = actions - mean
-        log_probs = -(deviation * deviation * self._inv_two_var).sum(axis=-1) - \
-            np.float32(self._log_std_sum + _LOG_SQRT_2PI * mean.shape[-1])
+        norm = np.float32(self._log_std_sum + _LOG_SQRT_2PI * mean.shape[-1])
+        if mean.shape[-1] < _PAIRWISE:
+            actions = np.empty_like(mean)
+            log_probs = np.empty(mean.shape[0], np.float32)
+            _draw_and_score(mean, self._std, noise, self._inv_two_var, norm, actions,
+                            log_probs)
+        else:  # numpy sums eight or more terms pairwise: its own order, through it
+            actions = mean + self._std * noise
+            deviation = actions - mean
+            log_probs = -(deviation * deviation * self._inv_two_var).sum(axis=-1) - norm
         return actions, self._run(self._critic, features).reshape(-1), log_probs
+
+
+# numpy's float sums add fewer than this many terms one after the other, from 0; from eight
+# on it keeps eight partial sums (its pairwise summation), another order
+_PAIRWISE = 8
+
+
+@njit(cache=True)
+def _draw_and_score(mean, std, noise, inv_two_var, norm, actions, log_probs):  # pragma: no cover
+    """``actions = mean + std · noise`` and each row's log N(a; μ, σ) summed over the
+    action's dimensions, as SB3's ``Normal.log_prob`` sums it: ``−Σ (a − μ)² / 2σ² −
+    norm``, in float32 and in numpy's order (``a − μ`` from the rounded action, the sum
+    from 0 and the first dimension on, as numpy sums fewer than ``_PAIRWISE`` terms), so
+    the same bits as those array operations give (a test holds them equal) in one call
+    instead of eight."""
+    for r in range(mean.shape[0]):
+        total = np.float32(0.0)
+        for k in range(mean.shape[1]):
+            a = mean[r, k] + std[k] * noise[r, k]
+            actions[r, k] = a
+            d = a - mean[r, k]
+            total += d * d * inv_two_var[k]
+        log_probs[r] = -total - norm
 
 
 def _layers(sequential: Any, head: Any) -> list[_Layer] | None:
@@ -111,12 +143,11 @@ def _features(extractor: Any) -> Any:
 
     if type(extractor) is FlattenExtractor:
         return lambda obs: obs.reshape(obs.shape[0], -1)
-    from agents.ego_features import NUMPY, EgoFeatures, ego_features
+    from agents.ego_features import EgoFeatures, EgoRows
 
-    if type(extractor) is EgoFeatures:
-        scale = extractor.scale.detach().numpy().astype(np.float32).copy()
-        half, own, x, y = extractor.half_length, extractor._own, extractor._x, extractor._y
-        return lambda obs: ego_features(obs, scale, half, own, x, y, NUMPY)
+    if type(extractor) is EgoFeatures:  # ego_features' numpy arithmetic, compiled
+        return EgoRows(extractor.scale.detach().numpy(), extractor.half_length,
+                       extractor._own, extractor._x, extractor._y)
     return None
 
 

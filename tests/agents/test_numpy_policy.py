@@ -103,3 +103,69 @@ def test_a_policy_it_does_not_know_is_left_to_torch() -> None:
     assert numpy_policy(SAC("MlpPolicy", env).policy) is None
     discrete = gymnasium.make("CartPole-v1")
     assert numpy_policy(PPO("MlpPolicy", discrete, n_steps=64).policy) is None
+
+
+def _bits_equal(a: np.ndarray, b: np.ndarray) -> bool:
+    """The same float32 bits (zeros' signs included), NaNs wherever the other has them."""
+    nan_a, nan_b = np.isnan(a), np.isnan(b)
+    return (a.shape == b.shape and a.dtype == b.dtype and np.array_equal(nan_a, nan_b)
+            and np.array_equal(a.view(np.uint32)[~nan_a], b.view(np.uint32)[~nan_b]))
+
+
+def test_the_compiled_ego_features_give_numpys_bits() -> None:
+    # what a match process computes (EgoRows) is ego_features' numpy arithmetic to the bit,
+    # on random rows and on rows full of zeros of both signs, tiny and huge values,
+    # infinities and NaNs (every operation's rounding and special case)
+    from agents.ego_features import EgoRows
+
+    policy = _policy(features="ego", activation="relu")
+    extractor = policy.features_extractor
+    args = (extractor.half_length, extractor._own, extractor._x, extractor._y)
+    scale = extractor.scale.numpy()
+    rows = EgoRows(scale, *args)
+    fast = numpy_policy(policy)
+    specials = np.array([0.0, -0.0, 1e-30, -1e-30, 1e30, -1e30, np.inf, -np.inf, np.nan,
+                         1.0, -1.0, 0.5], np.float32)
+    rng = np.random.default_rng(11)
+    with np.errstate(all="ignore"):
+        for trial in range(300):
+            extra = 6 if trial % 5 == 0 else 0  # a residual's rows: the prior's proposal after
+            obs = rng.uniform(-1.5, 1.5, (int(rng.integers(1, 9)), OBS_SIZE + extra)
+                              ).astype(np.float32)
+            if trial % 2:
+                mask = rng.random(obs.shape) < 0.25
+                obs[mask] = rng.choice(specials, int(mask.sum()))
+            expected = ego_features(obs, scale, *args, NUMPY)
+            assert _bits_equal(rows(obs), expected), trial
+            if not extra:  # the policy's own rows are observations alone
+                assert _bits_equal(fast.features(obs), expected), trial
+    with pytest.raises(ValueError, match="at least"):
+        rows(np.zeros((2, 5), np.float32))
+    with pytest.raises(ValueError, match="7 own indices"):
+        EgoRows(scale, extractor.half_length, extractor._own[:3], extractor._x, extractor._y)
+
+
+@pytest.mark.parametrize("size", range(1, 11))
+def test_the_compiled_draw_and_score_give_numpys_bits(size: int) -> None:
+    # the actions and their log-probabilities as the array arithmetic gives them, bit for
+    # bit: in one compiled call below eight action dimensions (numpy sums fewer terms one
+    # after another), through numpy itself from eight on (its pairwise order)
+    from agents.numpy_policy import _LOG_SQRT_2PI, NumpyPolicy
+
+    rng = np.random.default_rng(size)
+    for trial in range(40):
+        rows = int(rng.integers(1, 9))
+        mean = (rng.standard_normal((rows, size)) * 10.0 ** rng.uniform(-3, 3)
+                ).astype(np.float32)
+        log_std = rng.uniform(-4.0, 1.0, size).astype(np.float32)
+        policy = NumpyPolicy(lambda obs: obs, [], [], log_std)
+        actions, values, log_probs = policy.step(mean, np.random.default_rng(trial))
+        noise = np.random.default_rng(trial).standard_normal(mean.shape, dtype=np.float32)
+        std = np.exp(log_std).astype(np.float32)
+        expected = mean + std * noise
+        deviation = expected - mean
+        inv_two_var = (0.5 / (std.astype(np.float64) ** 2)).astype(np.float32)
+        norm = np.float32(float(np.sum(log_std)) + _LOG_SQRT_2PI * size)
+        expected_lp = -(deviation * deviation * inv_two_var).sum(axis=-1) - norm
+        assert _bits_equal(actions, expected) and _bits_equal(log_probs, expected_lp)
+        assert np.array_equal(values, mean.reshape(-1))  # no critic layers: the rows
