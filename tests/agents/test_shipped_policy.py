@@ -117,7 +117,9 @@ def test_shipped_residual_departs_from_the_baseline() -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("policy", [SHIPPED, RESIDUAL], ids=["pure", "residual"])
 def test_shipped_policy_beats_the_baseline_over_200_matches(policy) -> None:
-    """The README's bar, replayed: the same 200 paired-seed matches give the same table."""
+    """The README's bar, replayed on the same 200 paired-seed matches. Their exact table can
+    differ between machines and installs (a match turns on its floats' last bits), so the
+    bar is what is checked, not the counts."""
     run = evaluate(EvaluationConfig(policy=str(policy), opponent="baseline", matches=200),
                    workers=2)
     assert run.summary.beats_opponent, run.summary.to_dict()
