@@ -60,9 +60,10 @@ def _open(parser: cli.ArgumentParser, storage: str, name: str, create: bool):
 def _study(storage: str, name: str):
     import optuna
 
+    from ubot_env.tuning.search import tpe_sampler
+
     return optuna.create_study(storage=storage, study_name=name, direction="minimize",
-                               load_if_exists=True,
-                               sampler=optuna.samplers.TPESampler(multivariate=True))
+                               load_if_exists=True, sampler=tpe_sampler(multivariate=True))
 
 
 def _work(storage: str, name: str, trials: int, seeds: tuple[int, ...], tries: int) -> None:

@@ -67,6 +67,12 @@ def test_ball_energy_is_a_small_part_of_the_energy_drawn(driver, level):
         assert kick.energy_in < driver.stored_energy
 
 
+def _trapezoid(y: np.ndarray, t: np.ndarray) -> float:
+    """∫ y dt by the trapezoid rule (numpy's ``trapezoid`` is numpy 2 only; the project
+    supports numpy 1.26)."""
+    return float(np.sum((y[1:] + y[:-1]) * np.diff(t)) / 2.0)
+
+
 @pytest.mark.parametrize("driver", [ENHANCED, DRIVER_2015], ids=lambda d: d.name)
 def test_energy_drawn_balances_losses_and_stored_energy_up_to_the_stroke_end(driver):
     # Source energy = ∫ i²R dt + ½ L i² + ½ (m_p + m_b) v² + ½ k x² + F_f x while the ball rides
@@ -82,10 +88,10 @@ def test_energy_drawn_balances_losses_and_stored_energy_up_to_the_stroke_end(dri
         drawn = 0.5 * driver.capacitance * (vs[0] ** 2 - vs[-1] ** 2)
     else:
         r_total = SOLENOID.coil_resistance + driver.switch_resistance + PACK_RESISTANCE
-        drawn = PACK_VOLTAGE * np.trapezoid(i, t)
+        drawn = PACK_VOLTAGE * _trapezoid(i, t)
     inductance = SOLENOID.inductance_out + SOLENOID.inductance_gradient * x[-1]
     # The switch's saturation voltage (a Darlington's) takes V·i too.
-    held = (np.trapezoid(i * i * r_total + driver.switch_drop * i, t)
+    held = (_trapezoid(i * i * r_total + driver.switch_drop * i, t)
             + 0.5 * inductance * i[-1] ** 2
             + 0.5 * (SOLENOID.plunger_mass + 0.046) * v[-1] ** 2
             + 0.5 * SOLENOID.spring_stiffness * x[-1] ** 2 + SOLENOID.friction_force * x[-1])

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -120,12 +121,21 @@ def objective(env: UbotPidTuning, seeds: Sequence[int]):
     return run
 
 
+def tpe_sampler(**options):
+    """optuna's TPE sampler with ``options``, without optuna's ExperimentalWarning: this
+    project picks ``multivariate`` and ``constant_liar`` on purpose, and optuna before 4.6
+    (inside the supported range) warns of each at every start of a tool."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        return optuna.samplers.TPESampler(**options)
+
+
 def make_sampler(name: str, seed: int, start: Mapping[str, float] | None = None):
     """TPE (default; multivariate, constant liar so parallel workers spread out) or CMA-ES
     (started from ``start``, the default gains, if given)."""
     if name == "tpe":
-        return optuna.samplers.TPESampler(seed=seed, multivariate=True, constant_liar=True,
-                                          n_startup_trials=16)
+        return tpe_sampler(seed=seed, multivariate=True, constant_liar=True,
+                           n_startup_trials=16)
     if name == "cmaes":
         return optuna.samplers.CmaEsSampler(x0=dict(start) if start else None, sigma0=None,
                                             seed=seed, n_startup_trials=0,
