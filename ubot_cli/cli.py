@@ -208,7 +208,8 @@ EXTRAS: dict[str, dict[str, str]] = {
     # extra -> {module a tool imports: the distribution in pyproject.toml's extra that brings it}
     "train": {"stable_baselines3": "stable-baselines3", "torch": "torch",
               "tensorboard": "tensorboard", "scipy": "scipy"},
-    "tune": {"optuna": "optuna", "cmaes": "cmaes", "control": "control", "scipy": "scipy"},
+    "tune": {"optuna": "optuna", "cmaes": "cmaes", "control": "control", "scipy": "scipy",
+             "pandas": "pandas"},
     "render": {"pygame": "pygame", "imageio_ffmpeg": "imageio-ffmpeg"},
     "field": {"serial": "pyserial", "google.protobuf": "protobuf"},
     "scale": {"ray": "ray"},

@@ -91,6 +91,14 @@ def test_a_tool_that_imports_its_extra_at_the_top_says_so_too(tmp_path) -> None:
                        before=before)
 
 
+def test_the_calibration_without_pandas_names_the_tune_extra(tmp_path) -> None:
+    # its logs are CSV that pandas reads and writes: the tune extra brings it (a wheel with
+    # only the tune extra once crashed here on a dev-only dependency)
+    run, before = _without(tmp_path, "pandas", "ubot_cli.calibrate", "--help")
+    assert_usage_error(run, "pandas is not installed", "pip install 'ubot-soccer[tune]'",
+                       before=before)
+
+
 def test_training_says_so_before_it_starts(tmp_path) -> None:
     run, before = _without(tmp_path, "torch", "ubot_cli.train_strategy", "--total-steps", "8")
     assert_usage_error(run, "training needs", "pip install 'ubot-soccer[train]'",
