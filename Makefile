@@ -11,7 +11,7 @@ EXTRAS ?= train,tune,render,field,scale,ecosystem,native,dev
 PY_VERSION ?= 3.12
 NO_TORCH_EXTRAS ?= tune,render,field,native,dev
 
-.PHONY: demo paper physics-demo native test test-pure test-slow test-all test-py wheel-check lint bench peers bench-peers proto clean
+.PHONY: demo paper physics-demo native test test-pure test-slow test-all test-py test-floors wheel-check lint bench peers bench-peers proto clean
 
 # torch==2.13.0 goes in first: it is the CPU build on this machine's disk, and a
 # plain or open-ended torch requirement would pull a multi-GB CUDA build.
@@ -69,6 +69,19 @@ test-py:
 
 # The wheel as a user installs it: built, installed into a fresh venv with no extra, then
 # with the train and render extras, each running the main job outside the source tree.
+# The default suite on the lowest versions pyproject.toml admits (uv's lowest-direct
+# resolution: every direct dependency at its floor), plain Python, every extra but those that
+# need torch (its floor, 2.3, has no CPU build on this machine's disk), in .venv-floors: a
+# floor that does not work fails here instead of in a user's environment.
+test-floors: $(STAMP)
+	@if [ ! -f .venv-floors/.installed-stamp ] || [ pyproject.toml -nt .venv-floors/.installed-stamp ]; then \
+	  rm -rf .venv-floors && $(VENV)/bin/uv venv -q -p $(PY) .venv-floors && \
+	  $(VENV)/bin/uv pip install -q --python .venv-floors/bin/python \
+	    --resolution lowest-direct -e ".[$(NO_TORCH_EXTRAS)]" && \
+	  touch .venv-floors/.installed-stamp; \
+	fi
+	UBOT_PURE_PYTHON=1 .venv-floors/bin/python -m pytest -q -m "not slow" -p no:cacheprovider
+
 wheel-check:
 	bash .ci/wheel_check
 
