@@ -67,8 +67,6 @@ test-py:
 	fi; \
 	UBOT_PURE_PYTHON=1 $$venv/bin/python -m pytest -q -m "not slow" -p no:cacheprovider
 
-# The wheel as a user installs it: built, installed into a fresh venv with no extra, then
-# with the train and render extras, each running the main job outside the source tree.
 # The default suite on the lowest versions pyproject.toml admits (uv's lowest-direct
 # resolution: every direct dependency at its floor), plain Python, every extra but those that
 # need torch (its floor, 2.3, has no CPU build on this machine's disk), in .venv-floors: a
@@ -82,6 +80,8 @@ test-floors: $(STAMP)
 	fi
 	UBOT_PURE_PYTHON=1 .venv-floors/bin/python -m pytest -q -m "not slow" -p no:cacheprovider
 
+# The wheel as a user installs it: built, installed into a fresh venv with no extra, then
+# with the train and render extras, each running the main job outside the source tree.
 wheel-check:
 	bash .ci/wheel_check
 

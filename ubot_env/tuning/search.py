@@ -123,8 +123,8 @@ def objective(env: UbotPidTuning, seeds: Sequence[int]):
 
 def tpe_sampler(**options):
     """optuna's TPE sampler with ``options``, without optuna's ExperimentalWarning: this
-    project picks ``multivariate`` and ``constant_liar`` on purpose, and optuna before 4.6
-    (inside the supported range) warns of each at every start of a tool."""
+    project picks ``multivariate`` and ``constant_liar`` on purpose, and optuna before 5.0
+    (inside the supported range; 4.8 measured) warns of each at every start of a tool."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         return optuna.samplers.TPESampler(**options)

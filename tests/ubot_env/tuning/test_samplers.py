@@ -13,7 +13,7 @@ from ubot_env.tuning.search import SAMPLERS, make_sampler, tpe_sampler  # noqa: 
 
 
 def test_the_tpe_sampler_warns_of_nothing_and_keeps_its_options() -> None:
-    # optuna before 4.6 calls multivariate and constant_liar experimental and warns at each
+    # optuna before 5.0 calls multivariate and constant_liar experimental and warns at each
     # start; this project picks them on purpose, so a tool starts without that noise
     with warnings.catch_warnings():
         warnings.simplefilter("error")
